@@ -1,0 +1,66 @@
+//! `skywriter check SCENARIO`: validate and summarize.
+
+use msgs::scenario::{ControlLaw, Scenario};
+use std::path::Path;
+
+/// A one-screen summary of what a scenario would run.
+pub fn summary(s: &Scenario) -> Result<String, msgs::scenario::ScenarioError> {
+    let px = s.pixels()?;
+    let (w, h) = model::image::bounding_box(&px);
+    let what = match &s.image.pixels {
+        Some(_) => format!("{} explicit pixels", px.len()),
+        None => format!(
+            "«{}», {} m spacing, letters {} px high",
+            s.image.text, s.image.spacing_m, s.image.letter_height_px
+        ),
+    };
+    let law = match s.control.law {
+        ControlLaw::Off => "off (sails edge-on)".to_string(),
+        l => format!(
+            "{l:?} LQR, actuation {:?}, force mapping {:?}, threshold {} m, phase {:?}",
+            s.control.actuation, s.control.force_mapping, s.control.threshold_m, s.control.phase
+        )
+        .to_lowercase(),
+    };
+    Ok(format!(
+        "scenario   {}\n\
+         satellites {}\n\
+         image      {what}; {:.1} × {:.1} km (along × cross-track)\n\
+         orbit      {} km circular, i = {}°, RAAN {}°, u0 = {}°, epoch {}\n\
+         launch     every {} s at {} m/s along {:?} (σ {} m/s)\n\
+         control    {law}\n\
+         truth      gravity {:?}, atmosphere {:?} (F10.7 {}, F81 {}, Kp {}), aero {}\n\
+         run        {} h, control step {} s, {:?} with {} s substeps\n\
+         faults     {}",
+        s.name,
+        px.len(),
+        w / 1e3,
+        h / 1e3,
+        s.orbit.altitude_km,
+        s.orbit.inclination_deg,
+        s.orbit.raan_deg,
+        s.orbit.arg_latitude_deg,
+        s.orbit.epoch,
+        s.launch.interval_s,
+        s.launch.speed_mps,
+        s.launch.direction,
+        s.launch.speed_sigma_mps,
+        s.earth.gravity,
+        s.atmosphere.model,
+        s.atmosphere.f107,
+        s.atmosphere.f81,
+        s.atmosphere.kp,
+        s.satellite.aero,
+        s.sim.duration_h,
+        s.sim.step_s,
+        s.sim.integrator,
+        s.sim.substep_s,
+        s.faults.len(),
+    ))
+}
+
+pub fn run(path: &Path, sets: &[String]) -> Result<(), String> {
+    let s = Scenario::from_file(path, sets).map_err(|e| e.to_string())?;
+    println!("{}", summary(&s).map_err(|e| e.to_string())?);
+    Ok(())
+}

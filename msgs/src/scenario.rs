@@ -1,0 +1,754 @@
+//! Scenario files (DESIGN §8): TOML with the sections below; every key has the
+//! thesis's Table 1 value as its default. Unknown keys are errors, so a typo never
+//! falls back to a default silently.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A whole scenario. `Scenario::from_toml_str` parses, applies `--set` overrides and
+/// validates; `to_toml` writes it back with every default filled in.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    pub image: Image,
+    #[serde(default)]
+    pub orbit: Orbit,
+    #[serde(default)]
+    pub earth: Earth,
+    #[serde(default)]
+    pub atmosphere: Atmosphere,
+    #[serde(default)]
+    pub satellite: Satellite,
+    #[serde(default)]
+    pub launch: Launch,
+    #[serde(default)]
+    pub control: Control,
+    #[serde(default)]
+    pub navigation: Navigation,
+    #[serde(default)]
+    pub sim: Sim,
+    #[serde(default)]
+    pub faults: Vec<Fault>,
+}
+
+/// `[image]`: the inscription, or an explicit pixel list.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Image {
+    pub text: String,
+    pub spacing_m: f64,
+    pub letter_height_px: u32,
+    /// Gap between letters, in grid units (pixels).
+    pub letter_gap_px: f64,
+    /// When given, replaces `text`: pixel positions [x_m, y_m] in the observer plane.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pixels: Option<Vec<[f64; 2]>>,
+    /// Which satellite takes which pixel: "thesis" (satellite k → pixel k, in the
+    /// order the glyphs are drawn) or "nearest" (an assignment minimizing the sum of
+    /// squared initial errors).
+    pub assignment: Assignment,
+    /// Rotation of the image in the observer plane at reference phase 0, degrees.
+    pub rotation_deg: f64,
+}
+
+impl Default for Image {
+    fn default() -> Self {
+        Self {
+            text: "ИПМ".into(),
+            spacing_m: 700.0,
+            letter_height_px: 7,
+            letter_gap_px: 1.0,
+            pixels: None,
+            assignment: Assignment::Thesis,
+            rotation_deg: 0.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Assignment {
+    Thesis,
+    Nearest,
+}
+
+/// `[orbit]`: the carrier's circular orbit at t = 0.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Orbit {
+    pub altitude_km: f64,
+    pub inclination_deg: f64,
+    pub raan_deg: f64,
+    pub arg_latitude_deg: f64,
+    pub epoch: String,
+}
+
+impl Default for Orbit {
+    fn default() -> Self {
+        Self {
+            altitude_km: 350.0,
+            inclination_deg: 51.7,
+            raan_deg: 0.0,
+            arg_latitude_deg: 0.0,
+            epoch: "2020-03-20T00:00:00Z".into(),
+        }
+    }
+}
+
+/// `[earth]`: gravity constants (thesis eq. 4–5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Earth {
+    pub mu: f64,
+    pub j2: f64,
+    pub radius_m: f64,
+    pub gravity: GravityModel,
+    /// The atmosphere co-rotates with the Earth (off in the thesis).
+    pub rotating_atmosphere: bool,
+    /// Earth rotation rate for the co-rotating atmosphere, rad/s.
+    pub rotation_rad_s: f64,
+}
+
+impl Default for Earth {
+    fn default() -> Self {
+        Self {
+            mu: 3.986e14,
+            j2: 1082.23e-6,
+            radius_m: 6.4e6,
+            gravity: GravityModel::J2,
+            rotating_atmosphere: false,
+            rotation_rad_s: 7.292115e-5,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GravityModel {
+    J2,
+    Point,
+}
+
+/// `[atmosphere]`: the density model of the truth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Atmosphere {
+    pub model: AtmosphereModel,
+    /// Daily 10.7 cm solar flux (sfu), GOST.
+    pub f107: f64,
+    /// 81-day weighted mean of F10.7 (sfu), GOST.
+    pub f81: f64,
+    /// Daily planetary geomagnetic index Kp (0–9), GOST.
+    pub kp: f64,
+    /// Exponential model: ρ = rho0 exp(−(h − h0)/scale).
+    pub rho0_kgm3: f64,
+    pub h0_km: f64,
+    pub scale_km: f64,
+    /// Altitude used for density: "spherical" (|r| − radius_m, as the thesis) or
+    /// "geodetic" (above the WGS-84 ellipsoid, as GOST defines it).
+    pub altitude: AltitudeKind,
+    /// Relative 1-σ random fluctuation of the true density, per satellite, held over a
+    /// control step (0 = none).
+    pub fluctuation_sigma: f64,
+    /// Correlation time of the fluctuation (first-order Gauss–Markov), s; 0 = white
+    /// from step to step.
+    pub fluctuation_tau_s: f64,
+    pub fluctuation_seed: u64,
+}
+
+impl Default for Atmosphere {
+    fn default() -> Self {
+        Self {
+            model: AtmosphereModel::Gost2004,
+            f107: 70.0,
+            f81: 70.0,
+            kp: 2.0,
+            rho0_kgm3: 3.0e-12,
+            h0_km: 350.0,
+            scale_km: 50.0,
+            altitude: AltitudeKind::Spherical,
+            fluctuation_sigma: 0.0,
+            fluctuation_tau_s: 0.0,
+            fluctuation_seed: 7,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AtmosphereModel {
+    Gost2004,
+    Exponential,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AltitudeKind {
+    Spherical,
+    Geodetic,
+}
+
+/// `[satellite]`: mass, sail and aerodynamic coefficients (thesis Table 1, eq. 6).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Satellite {
+    pub mass_kg: f64,
+    pub sail_area_m2: f64,
+    /// Nominal ε and η, known to the agents.
+    pub epsilon: f64,
+    pub eta: f64,
+    /// ε and η of the truth, when they differ from the nominal values.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_epsilon: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_eta: Option<f64>,
+    /// Aerodynamic forces on (false: no drag at all).
+    pub aero: bool,
+    /// Cross-section of the bus, always facing the flow (m²; 0 = a massless sail only).
+    pub body_area_m2: f64,
+}
+
+impl Default for Satellite {
+    fn default() -> Self {
+        Self {
+            mass_kg: 18.0,
+            sail_area_m2: 16.0,
+            epsilon: 0.1,
+            eta: 0.1,
+            true_epsilon: None,
+            true_eta: None,
+            aero: true,
+            body_area_m2: 0.0,
+        }
+    }
+}
+
+/// `[launch]`: cluster launch from the carrier (DESIGN §5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Launch {
+    /// Satellite k separates at t_k = k · interval_s.
+    pub interval_s: f64,
+    /// Separation speed relative to the carrier.
+    pub speed_mps: f64,
+    /// Separation direction in the carrier's orbital frame (along, cross, radial);
+    /// normalized.
+    pub direction: [f64; 3],
+    /// Gaussian error of the separation velocity, per axis.
+    pub speed_sigma_mps: f64,
+    pub seed: u64,
+}
+
+impl Default for Launch {
+    fn default() -> Self {
+        Self {
+            interval_s: 20.0,
+            speed_mps: 1.5,
+            direction: [1.0, 0.0, 0.0],
+            speed_sigma_mps: 0.0,
+            seed: 1,
+        }
+    }
+}
+
+/// `[control]`: each agent's controller (DESIGN §4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Control {
+    pub law: ControlLaw,
+    pub actuation: Actuation,
+    pub q: [f64; 6],
+    pub r: [f64; 3],
+    pub threshold_m: f64,
+    pub force_mapping: ForceMapping,
+    /// Time base of the reference phase: "fixed" (ψ = ω0 t with the initial orbital
+    /// rate) or "tracking" (ψ advances with each agent's current orbital rate
+    /// estimated from its own state, ψ = ∫ ω dt, computed alike by every agent).
+    pub phase: PhaseLaw,
+    /// Relative change of the agent's a0 (|r|) or ω that triggers a new LQR design.
+    pub gain_update_rel: f64,
+}
+
+impl Default for Control {
+    fn default() -> Self {
+        Self {
+            law: ControlLaw::Curvilinear,
+            actuation: Actuation::Force,
+            q: [10.0, 10.0, 1.0, 10.0, 10.0, 1.0],
+            r: [1e14, 1e15, 1e15],
+            threshold_m: 500.0,
+            force_mapping: ForceMapping::Thesis,
+            phase: PhaseLaw::Fixed,
+            gain_update_rel: 1e-4,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControlLaw {
+    Curvilinear,
+    Cartesian,
+    Off,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Actuation {
+    Force,
+    Attitude,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ForceMapping {
+    Thesis,
+    Nearest,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PhaseLaw {
+    Fixed,
+    Tracking,
+}
+
+/// `[navigation]`: errors of the estimates the world gives each agent.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Navigation {
+    pub position_sigma_m: f64,
+    pub velocity_sigma_mps: f64,
+    pub seed: u64,
+}
+
+impl Default for Navigation {
+    fn default() -> Self {
+        Self {
+            position_sigma_m: 0.0,
+            velocity_sigma_mps: 0.0,
+            seed: 3,
+        }
+    }
+}
+
+/// `[sim]`: duration, control period, integrator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sim {
+    pub duration_h: f64,
+    /// Control period (thesis: 60 s).
+    pub step_s: f64,
+    /// Wall-clock deadline per step in the processes mode, ms.
+    pub deadline_ms: f64,
+    pub integrator: model::ode::Method,
+    /// Largest integrator substep, s (each control step is split into equal substeps).
+    pub substep_s: f64,
+}
+
+impl Default for Sim {
+    fn default() -> Self {
+        Self {
+            duration_h: 40.0,
+            step_s: 60.0,
+            deadline_ms: 1000.0,
+            integrator: model::ode::Method::Dp5,
+            substep_s: 10.0,
+        }
+    }
+}
+
+/// `[[faults]]`: a fault injected at a simulated time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fault {
+    pub at_h: f64,
+    pub sat: usize,
+    pub action: FaultAction,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_h: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_ms: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FaultAction {
+    Kill,
+    Stop,
+    Delay,
+    Restart,
+}
+
+/// A scenario error: where (file / override), which key, what is wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenarioError {
+    pub message: String,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+impl std::error::Error for ScenarioError {}
+
+fn err(msg: impl Into<String>) -> ScenarioError {
+    ScenarioError {
+        message: msg.into(),
+    }
+}
+
+/// Parses a `--set KEY=VALUE` value: a TOML value when it is one, else a plain string.
+pub fn parse_override_value(v: &str) -> toml::Value {
+    let doc = format!("v = {v}");
+    match doc.parse::<toml::Table>() {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(v.into())),
+        Err(_) => toml::Value::String(v.to_string()),
+    }
+}
+
+/// Sets `value` at the dotted `path` of `table`, creating sub-tables as needed.
+pub fn set_dotted(
+    table: &mut toml::Table,
+    path: &str,
+    value: toml::Value,
+) -> Result<(), ScenarioError> {
+    let parts: Vec<&str> = path.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(err(format!("--set {path}: empty key segment")));
+    }
+    let mut cur = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            _ => return Err(err(format!("--set {path}: `{p}` is not a table"))),
+        };
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+impl Scenario {
+    /// Parses scenario text (`origin` names it in messages, e.g. the file path),
+    /// applies `overrides` (KEY=VALUE, dotted keys) and validates.
+    pub fn from_toml_str(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Scenario, ScenarioError> {
+        // First the file alone, so that its errors carry its line and column.
+        let parsed: Scenario = toml::from_str(text)
+            .map_err(|e| err(format!("{origin}: {}", e.to_string().trim_end())))?;
+        let scenario = if overrides.is_empty() {
+            parsed
+        } else {
+            let mut table: toml::Table =
+                toml::from_str(text).map_err(|e| err(format!("{origin}: {e}")))?;
+            for o in overrides {
+                let (k, v) = o
+                    .split_once('=')
+                    .ok_or_else(|| err(format!("--set {o}: expected KEY=VALUE")))?;
+                set_dotted(&mut table, k.trim(), parse_override_value(v.trim()))?;
+            }
+            toml::Value::Table(table)
+                .try_into::<Scenario>()
+                .map_err(|e| {
+                    err(format!(
+                        "{origin} with --set {}: {}",
+                        overrides.join(" "),
+                        e.to_string().trim_end()
+                    ))
+                })?
+        };
+        scenario
+            .validate()
+            .map_err(|e| err(format!("{origin}: {}", e.message)))?;
+        Ok(scenario)
+    }
+
+    /// Reads and parses a scenario file.
+    pub fn from_file(
+        path: &std::path::Path,
+        overrides: &[String],
+    ) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| err(format!("{}: cannot read: {e}", path.display())))?;
+        Scenario::from_toml_str(&text, &path.display().to_string(), overrides)
+    }
+
+    /// The scenario with every default filled in, as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialize: {e}\n"))
+    }
+
+    /// The pixels of the image, centred (DESIGN §3).
+    pub fn pixels(&self) -> Result<Vec<[f64; 2]>, ScenarioError> {
+        let px = match &self.image.pixels {
+            Some(p) => {
+                model::image::explicit_pixels(p).map_err(|e| err(format!("image.pixels: {e}")))?
+            }
+            None => model::image::render_text(
+                &self.image.text,
+                self.image.spacing_m,
+                self.image.letter_height_px,
+                self.image.letter_gap_px,
+            )
+            .map_err(|e| err(format!("image.text: {e}")))?,
+        };
+        let (s, c) = self.image.rotation_deg.to_radians().sin_cos();
+        Ok(px
+            .into_iter()
+            .map(|[x, y]| [c * x - s * y, s * x + c * y])
+            .collect())
+    }
+
+    /// Number of satellites (one per pixel).
+    pub fn satellites(&self) -> Result<usize, ScenarioError> {
+        Ok(self.pixels()?.len())
+    }
+
+    /// Checks impossible values; the message names the key.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        fn positive(key: &str, v: f64) -> Result<(), ScenarioError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(format!("{key} = {v}: must be a positive number")))
+            }
+        }
+        fn non_negative(key: &str, v: f64) -> Result<(), ScenarioError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(err(format!("{key} = {v}: must be zero or positive")))
+            }
+        }
+        fn finite(key: &str, v: f64) -> Result<(), ScenarioError> {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(err(format!("{key} = {v}: must be a finite number")))
+            }
+        }
+        if self.name.trim().is_empty() {
+            return Err(err("name: must not be empty"));
+        }
+        if self.name.contains(['/', '\\']) {
+            return Err(err(format!(
+                "name = {:?}: must not contain a path separator",
+                self.name
+            )));
+        }
+        positive("image.spacing_m", self.image.spacing_m)?;
+        if self.image.letter_height_px < 3 {
+            return Err(err(format!(
+                "image.letter_height_px = {}: must be at least 3",
+                self.image.letter_height_px
+            )));
+        }
+        non_negative("image.letter_gap_px", self.image.letter_gap_px)?;
+        finite("image.rotation_deg", self.image.rotation_deg)?;
+        let o = &self.orbit;
+        if !(o.altitude_km.is_finite() && o.altitude_km >= 100.0) {
+            return Err(err(format!(
+                "orbit.altitude_km = {}: must be at least 100 km (below it the satellite has re-entered)",
+                o.altitude_km
+            )));
+        }
+        if o.altitude_km > 2000.0 {
+            return Err(err(format!(
+                "orbit.altitude_km = {}: this is a low-orbit simulator (at most 2000 km)",
+                o.altitude_km
+            )));
+        }
+        if !(0.0..=180.0).contains(&o.inclination_deg) {
+            return Err(err(format!(
+                "orbit.inclination_deg = {}: must be within 0..180",
+                o.inclination_deg
+            )));
+        }
+        finite("orbit.raan_deg", o.raan_deg)?;
+        finite("orbit.arg_latitude_deg", o.arg_latitude_deg)?;
+        model::time::Epoch::parse(&o.epoch)
+            .map_err(|e| err(format!("orbit.epoch = {:?}: {e}", o.epoch)))?;
+        positive("earth.mu", self.earth.mu)?;
+        non_negative("earth.j2", self.earth.j2)?;
+        positive("earth.radius_m", self.earth.radius_m)?;
+        non_negative("earth.rotation_rad_s", self.earth.rotation_rad_s)?;
+        let a = &self.atmosphere;
+        positive("atmosphere.f107", a.f107)?;
+        positive("atmosphere.f81", a.f81)?;
+        if !(0.0..=9.0).contains(&a.kp) {
+            return Err(err(format!(
+                "atmosphere.kp = {}: must be within 0..9",
+                a.kp
+            )));
+        }
+        positive("atmosphere.rho0_kgm3", a.rho0_kgm3)?;
+        finite("atmosphere.h0_km", a.h0_km)?;
+        positive("atmosphere.scale_km", a.scale_km)?;
+        non_negative("atmosphere.fluctuation_sigma", a.fluctuation_sigma)?;
+        non_negative("atmosphere.fluctuation_tau_s", a.fluctuation_tau_s)?;
+        let s = &self.satellite;
+        positive("satellite.mass_kg", s.mass_kg)?;
+        non_negative("satellite.sail_area_m2", s.sail_area_m2)?;
+        non_negative("satellite.body_area_m2", s.body_area_m2)?;
+        for (k, v) in [
+            ("satellite.epsilon", Some(s.epsilon)),
+            ("satellite.eta", Some(s.eta)),
+            ("satellite.true_epsilon", s.true_epsilon),
+            ("satellite.true_eta", s.true_eta),
+        ] {
+            if let Some(v) = v {
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(err(format!("{k} = {v}: must be within 0..1")));
+                }
+            }
+        }
+        let l = &self.launch;
+        non_negative("launch.interval_s", l.interval_s)?;
+        non_negative("launch.speed_mps", l.speed_mps)?;
+        non_negative("launch.speed_sigma_mps", l.speed_sigma_mps)?;
+        let dn = l.direction.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(dn.is_finite() && dn > 0.0) {
+            return Err(err(format!(
+                "launch.direction = {:?}: must be a non-zero vector",
+                l.direction
+            )));
+        }
+        let c = &self.control;
+        for (i, v) in c.q.iter().enumerate() {
+            positive(&format!("control.q[{i}]"), *v)?;
+        }
+        for (i, v) in c.r.iter().enumerate() {
+            positive(&format!("control.r[{i}]"), *v)?;
+        }
+        non_negative("control.threshold_m", c.threshold_m)?;
+        non_negative("control.gain_update_rel", c.gain_update_rel)?;
+        non_negative(
+            "navigation.position_sigma_m",
+            self.navigation.position_sigma_m,
+        )?;
+        non_negative(
+            "navigation.velocity_sigma_mps",
+            self.navigation.velocity_sigma_mps,
+        )?;
+        positive("sim.duration_h", self.sim.duration_h)?;
+        positive("sim.step_s", self.sim.step_s)?;
+        positive("sim.deadline_ms", self.sim.deadline_ms)?;
+        positive("sim.substep_s", self.sim.substep_s)?;
+        let n = self.satellites()?;
+        if n < 2 {
+            return Err(err(format!(
+                "image: {n} pixel(s); a swarm needs at least 2"
+            )));
+        }
+        for (i, f) in self.faults.iter().enumerate() {
+            non_negative(&format!("faults[{i}].at_h"), f.at_h)?;
+            if f.sat >= n {
+                return Err(err(format!(
+                    "faults[{i}].sat = {}: the swarm has satellites 0..{}",
+                    f.sat,
+                    n - 1
+                )));
+            }
+            match f.action {
+                FaultAction::Stop | FaultAction::Delay if f.duration_h.is_none() => {
+                    return Err(err(format!(
+                        "faults[{i}]: action {:?} needs duration_h",
+                        f.action
+                    )))
+                }
+                FaultAction::Delay if f.delay_ms.is_none() => {
+                    return Err(err(format!("faults[{i}]: action delay needs delay_ms")))
+                }
+                _ => {}
+            }
+            if let Some(d) = f.duration_h {
+                positive(&format!("faults[{i}].duration_h"), d)?;
+            }
+            if let Some(d) = f.delay_ms {
+                positive(&format!("faults[{i}].delay_ms"), d)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = "name = \"t\"\n";
+
+    #[test]
+    fn defaults_are_table_1() {
+        let s = Scenario::from_toml_str(MIN, "t.toml", &[]).unwrap();
+        assert_eq!(s.image.text, "ИПМ");
+        assert_eq!(s.image.spacing_m, 700.0);
+        assert_eq!(s.satellite.mass_kg, 18.0);
+        assert_eq!(s.satellite.sail_area_m2, 16.0);
+        assert_eq!(s.launch.interval_s, 20.0);
+        assert_eq!(s.launch.speed_mps, 1.5);
+        assert_eq!(s.orbit.altitude_km, 350.0);
+        assert_eq!(s.orbit.inclination_deg, 51.7);
+        assert_eq!(s.sim.duration_h, 40.0);
+        assert_eq!(s.sim.step_s, 60.0);
+        assert_eq!(s.control.threshold_m, 500.0);
+        // The resolved scenario round-trips.
+        let back = Scenario::from_toml_str(&s.to_toml(), "back", &[]).unwrap();
+        assert_eq!(back, s);
+    }
+
+    fn msg(text: &str, sets: &[&str]) -> String {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml_str(text, "bad.toml", &sets)
+            .unwrap_err()
+            .message
+    }
+
+    #[test]
+    fn bad_input_names_the_key() {
+        let m = msg("name = \"t\"\n[satellite]\nmas_kg = 3\n", &[]);
+        assert!(m.contains("mas_kg") && m.contains("bad.toml"), "{m}");
+        let m = msg("name = \"t\"\n[satellite]\nmass_kg = \"heavy\"\n", &[]);
+        assert!(m.contains("mass_kg") || m.contains("line 3"), "{m}");
+        let m = msg("name = \"t\"\n[satellite]\nmass_kg = -1.0\n", &[]);
+        assert!(m.contains("satellite.mass_kg"), "{m}");
+        let m = msg("name = \"t\"\n[orbit]\naltitude_km = 90.0\n", &[]);
+        assert!(m.contains("orbit.altitude_km"), "{m}");
+        let m = msg("name = \"t\"\n[image]\ntext = \"И@\"\n", &[]);
+        assert!(m.contains("image.text") && m.contains('@'), "{m}");
+        let m = msg(MIN, &["control.law=sideways"]);
+        assert!(m.contains("sideways"), "{m}");
+        let m = msg(MIN, &["orbit.altitude_km=50"]);
+        assert!(m.contains("orbit.altitude_km"), "{m}");
+    }
+
+    #[test]
+    fn overrides_take_toml_values_or_strings() {
+        let s = Scenario::from_toml_str(
+            MIN,
+            "t",
+            &[
+                "orbit.altitude_km=300".into(),
+                "control.law=cartesian".into(),
+                "image.pixels=[[0,0],[700,0],[0,700]]".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.orbit.altitude_km, 300.0);
+        assert_eq!(s.control.law, ControlLaw::Cartesian);
+        assert_eq!(s.satellites().unwrap(), 3);
+    }
+}

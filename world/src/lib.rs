@@ -1,0 +1,11 @@
+//! The truth of a Skywriter run, as a transport-free core: the environment (gravity,
+//! atmosphere, aerodynamics), the cluster launch, the propagator, and (in
+//! `simulation`) navigation estimates, metrics and recording.
+
+pub mod accuracy;
+pub mod environment;
+pub mod launch;
+pub mod propagator;
+
+pub use environment::Environment;
+pub use propagator::{Actuation, Propagator};
