@@ -120,14 +120,14 @@ pub fn theta_best_lift_to_drag(c: &AeroCoeffs) -> f64 {
     )
 }
 
-/// Golden-section maximisation of a unimodal function on [a, b].
+/// Golden-section maximisation of a unimodal function on [a, b] (to 1e-10 in x).
 pub fn golden_max(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
     let r = (5f64.sqrt() - 1.0) / 2.0;
     let mut x1 = b - r * (b - a);
     let mut x2 = a + r * (b - a);
     let (mut f1, mut f2) = (f(x1), f(x2));
     for _ in 0..200 {
-        if (b - a).abs() < 1e-13 {
+        if (b - a).abs() < 1e-10 {
             break;
         }
         if f1 < f2 {

@@ -14,7 +14,7 @@
 
 use crate::frames::{Cartesian, OrbitalFrame, Relative};
 use crate::V3;
-use nalgebra::{Matrix6, Matrix6x3, Vector6};
+use nalgebra::{Matrix3x6, Matrix6, Matrix6x3, Vector6};
 
 /// Geocentric position and rotating-frame velocity of a point in OSK_i → curvilinear
 /// coordinates (eq. 13): φ = atan2(x, z), θ = asin(y/r), δr = r − r_i, with rates.
@@ -93,14 +93,33 @@ pub fn system(omega: f64, a0: f64) -> (Matrix6<f64>, Matrix6x3<f64>) {
 /// u_r = δr̈ − ρ (φ̇² cos² θ + θ̇²).
 /// The thesis uses (u_φ, u_θ, u_r) as the OSK components (u_x, u_y, u_z).
 pub fn lagrange_accel(y: &Vector6<f64>, w: &V3, r_i: f64) -> V3 {
-    let (th, dr, phid, thd, drd) = (y[1], y[2], y[3], y[4], y[5]);
+    lagrange_accel_sc(y, y[1].sin_cos(), w, r_i)
+}
+
+/// [`lagrange_accel`] with (sin θ, cos θ) already known (e.g. sin θ = y/r and
+/// cos θ = √(x² + z²)/r from the Cartesian position).
+#[inline]
+pub fn lagrange_accel_sc(y: &Vector6<f64>, (st, ct): (f64, f64), w: &V3, r_i: f64) -> V3 {
+    let (dr, phid, thd, drd) = (y[2], y[3], y[4], y[5]);
     let rho = dr + r_i;
-    let (st, ct) = th.sin_cos();
     V3::new(
         rho * ct * w.x + 2.0 * ct * drd * phid - 2.0 * rho * st * phid * thd,
         rho * w.y + 2.0 * drd * thd + rho * phid * phid * st * ct,
         w.z - rho * (phid * phid * ct * ct + thd * thd),
     )
+}
+
+/// The curvilinear LQR gain from the Cartesian one (sec. 3.2 weights): with
+/// x̃ = T y, T = diag(a0, a0, 1, a0, a0, 1), and w̃ = U w, U = diag(a0, a0, 1), eq. (14)
+/// with Q_c = diag(10a0², 10a0², 1, 10a0², 10a0², 1), R_c = diag(1e14 a0², 1e15 a0², 1e15)
+/// becomes eq. (9) with Q = diag(10, 10, 1, 10, 10, 1), R = diag(1e14, 1e15, 1e15)
+/// exactly, so K_c = U⁻¹ K T (for any diagonal Q, R scaled the same way).
+pub fn gain_from_cartesian(k: &Matrix3x6<f64>, a0: f64) -> Matrix3x6<f64> {
+    Matrix3x6::from_fn(|row, col| {
+        let t = if col == 2 || col == 5 { 1.0 } else { a0 };
+        let u = if row == 2 { 1.0 } else { a0 };
+        k[(row, col)] * t / u
+    })
 }
 
 /// Unit vectors (e_φ, e_θ, e_r) of the curvilinear axes at angles (φ, θ), in OSK_i.
@@ -202,6 +221,38 @@ mod tests {
         let ax = unit_axes(q[0], q[1]);
         for k in 0..3 {
             assert_relative_eq!(ax[k].dot(&acc), u[k], epsilon = 2e-6, max_relative = 1e-4);
+        }
+    }
+
+    #[test]
+    fn curvilinear_gain_is_the_scaled_cartesian_gain() {
+        // Reference: a direct (scaled) CARE solve of eq. (14) with the a0²-weights.
+        let (w, a0) = (1.1384e-3, 6.75e6);
+        let (ah, bh) = crate::hcw::system(w);
+        let kc = crate::lqr::lqr(
+            &ah,
+            &bh,
+            &[10.0, 10.0, 1.0, 10.0, 10.0, 1.0],
+            &[1e14, 1e15, 1e15],
+        )
+        .unwrap()
+        .k;
+        let (ac, bc) = system(w, a0);
+        let a2 = a0 * a0;
+        let q = [10.0 * a2, 10.0 * a2, 1.0, 10.0 * a2, 10.0 * a2, 1.0];
+        let direct = crate::lqr::lqr(&ac, &bc, &q, &[1e14 * a2, 1e15 * a2, 1e15])
+            .unwrap()
+            .k;
+        let scaled = gain_from_cartesian(&kc, a0);
+        for i in 0..3 {
+            for j in 0..6 {
+                let d = direct[(i, j)];
+                assert!(
+                    (scaled[(i, j)] - d).abs() <= 1e-9 * d.abs() + 1e-25,
+                    "K[{i},{j}] {} vs {d}",
+                    scaled[(i, j)]
+                );
+            }
         }
     }
 

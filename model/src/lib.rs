@@ -6,14 +6,17 @@
 //! restatement in the project's design (DESIGN §N).
 
 pub mod aero;
+pub mod assignment;
 pub mod atmosphere;
 pub mod curvilinear;
+pub mod density;
 pub mod frames;
 pub mod gravity;
 pub mod hcw;
 pub mod image;
 pub mod lqr;
 pub mod ode;
+pub mod reference;
 pub mod time;
 
 /// A 3-vector in SI units.

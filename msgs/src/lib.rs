@@ -1,7 +1,9 @@
 //! The contract between Skywriter's processes and its users: the scenario schema
-//! (`scenario`), and (for the processes mode) the iceoryx2 payload types and service
-//! names.
+//! (`scenario`), the per-step estimate and command (`types`), and (for the processes
+//! mode) the iceoryx2 payload types and service names.
 
 pub mod scenario;
+pub mod types;
 
 pub use scenario::Scenario;
+pub use types::{Command, Estimate, Peer};

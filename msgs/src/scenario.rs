@@ -53,6 +53,18 @@ pub struct Image {
     pub assignment: Assignment,
     /// Rotation of the image in the observer plane at reference phase 0, degrees.
     pub rotation_deg: f64,
+    /// Who must read the text: "ground" (an observer on the ground looking up, with
+    /// the flight direction to the right, sees +y pointing down, so the glyph rows are
+    /// laid along −y) or "space" (viewed from above the swarm: rows along +y). Applies to
+    /// `text`; explicit `pixels` are orbital-frame coordinates as given.
+    pub view: View,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum View {
+    Ground,
+    Space,
 }
 
 impl Default for Image {
@@ -65,6 +77,7 @@ impl Default for Image {
             pixels: None,
             assignment: Assignment::Thesis,
             rotation_deg: 0.0,
+            view: View::Ground,
         }
     }
 }
@@ -138,7 +151,8 @@ pub enum GravityModel {
 #[serde(deny_unknown_fields, default)]
 pub struct Atmosphere {
     pub model: AtmosphereModel,
-    /// Daily 10.7 cm solar flux (sfu), GOST.
+    /// Daily 10.7 cm solar flux (sfu), GOST. The thesis gives no value; 150 sfu (mean
+    /// solar activity) reproduces its 20 h and −30 km (docs/results.md).
     pub f107: f64,
     /// 81-day weighted mean of F10.7 (sfu), GOST.
     pub f81: f64,
@@ -164,8 +178,8 @@ impl Default for Atmosphere {
     fn default() -> Self {
         Self {
             model: AtmosphereModel::Gost2004,
-            f107: 70.0,
-            f81: 70.0,
+            f107: 150.0,
+            f81: 150.0,
             kp: 2.0,
             rho0_kgm3: 3.0e-12,
             h0_km: 350.0,
@@ -185,12 +199,7 @@ pub enum AtmosphereModel {
     Exponential,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AltitudeKind {
-    Spherical,
-    Geodetic,
-}
+pub use model::density::AltitudeKind;
 
 /// `[satellite]`: mass, sail and aerodynamic coefficients (thesis Table 1, eq. 6).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -269,7 +278,8 @@ pub struct Control {
     /// rate) or "tracking" (ψ advances with each agent's current orbital rate
     /// estimated from its own state, ψ = ∫ ω dt, computed alike by every agent).
     pub phase: PhaseLaw,
-    /// Relative change of the agent's a0 (|r|) or ω that triggers a new LQR design.
+    /// Relative change of the agent's orbital rate ω that triggers a new LQR design
+    /// (the gain's dependence on a0 is exact scaling, DESIGN §4 / `agent::controller`).
     pub gain_update_rel: f64,
 }
 
@@ -283,7 +293,7 @@ impl Default for Control {
             threshold_m: 500.0,
             force_mapping: ForceMapping::Thesis,
             phase: PhaseLaw::Fixed,
-            gain_update_rel: 1e-4,
+            gain_update_rel: 1e-2,
         }
     }
 }
@@ -306,16 +316,20 @@ pub enum Actuation {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ForceMapping {
+    /// Eq. (22) of the thesis as DESIGN §4 restates it.
     Thesis,
+    /// Eq. (22) as printed: the lateral part is dropped when the along-track part
+    /// saturates.
+    #[serde(rename = "thesis-literal")]
+    ThesisLiteral,
+    /// The reachable force closest to −u_i.
     Nearest,
+    /// −u_i as it is, however large and in whatever direction (no sail can do this: a
+    /// diagnostic that separates the control law from the actuation limits).
+    Unlimited,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PhaseLaw {
-    Fixed,
-    Tracking,
-}
+pub use model::reference::PhaseLaw;
 
 /// `[navigation]`: errors of the estimates the world gives each agent.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -439,6 +453,59 @@ pub fn set_dotted(
 }
 
 impl Scenario {
+    /// The density field with the scenario's (nominal) inputs: the truth's, and what
+    /// every agent assumes (DESIGN §2).
+    pub fn density_field(&self) -> model::density::DensityField {
+        use model::atmosphere::{Exponential, GostInputs};
+        use model::density::{DensityField, DensityModel};
+        let epoch = model::time::Epoch::parse(&self.orbit.epoch).unwrap_or_else(|_| {
+            model::time::Epoch::parse("2020-03-20T00:00:00Z").expect("constant epoch")
+        });
+        let a = &self.atmosphere;
+        match a.model {
+            AtmosphereModel::Gost2004 => DensityField::gost(
+                GostInputs {
+                    f107: a.f107,
+                    f81: a.f81,
+                    kp: a.kp,
+                },
+                a.altitude,
+                self.earth.radius_m,
+                epoch,
+            ),
+            AtmosphereModel::Exponential => DensityField {
+                model: DensityModel::Exponential(Exponential {
+                    rho0: a.rho0_kgm3,
+                    h0_km: a.h0_km,
+                    scale_km: a.scale_km,
+                }),
+                altitude: a.altitude,
+                earth_radius_m: self.earth.radius_m,
+                epoch,
+            },
+        }
+    }
+
+    /// The clock of the reference phase (DESIGN §3), the same for every agent.
+    pub fn phase_clock(&self) -> model::reference::PhaseClock {
+        model::reference::PhaseClock::new(
+            self.control.phase,
+            self.earth.mu,
+            self.earth.radius_m + self.orbit.altitude_km * 1e3,
+            self.orbit.arg_latitude_deg.to_radians(),
+        )
+    }
+
+    /// The gravity model of the scenario.
+    pub fn gravity(&self) -> model::gravity::Gravity {
+        model::gravity::Gravity {
+            mu: self.earth.mu,
+            j2: self.earth.j2,
+            radius: self.earth.radius_m,
+            use_j2: self.earth.gravity == GravityModel::J2,
+        }
+    }
+
     /// Parses scenario text (`origin` names it in messages, e.g. the file path),
     /// applies `overrides` (KEY=VALUE, dotted keys) and validates.
     pub fn from_toml_str(
@@ -491,8 +558,33 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialize: {e}\n"))
     }
 
-    /// The pixels of the image, centred (DESIGN §3).
+    /// The pixel of each satellite (index k = satellite k), centred (DESIGN §3): the
+    /// image's pixels in drawing order, mirrored for the `view`, rotated, and assigned
+    /// by `image.assignment`.
     pub fn pixels(&self) -> Result<Vec<[f64; 2]>, ScenarioError> {
+        let px = self.image_pixels()?;
+        Ok(match self.image.assignment {
+            Assignment::Thesis => px,
+            Assignment::Nearest => {
+                let omega = self.phase_clock().omega0;
+                let d = self.launch.direction;
+                let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let dv = model::V3::new(d[0], d[1], d[2]) * (self.launch.speed_mps / dn);
+                let cloud =
+                    model::assignment::nominal_cloud(px.len(), self.launch.interval_s, dv, omega);
+                let t_end = (px.len() - 1) as f64 * self.launch.interval_s;
+                let ph = model::reference::Phase {
+                    psi: omega * t_end,
+                    omega,
+                };
+                let sigma = model::assignment::nearest_assignment(&cloud, &px, &ph);
+                sigma.into_iter().map(|j| px[j]).collect()
+            }
+        })
+    }
+
+    /// The image's pixels in drawing order (before the assignment), centred.
+    pub fn image_pixels(&self) -> Result<Vec<[f64; 2]>, ScenarioError> {
         let px = match &self.image.pixels {
             Some(p) => {
                 model::image::explicit_pixels(p).map_err(|e| err(format!("image.pixels: {e}")))?
@@ -505,10 +597,16 @@ impl Scenario {
             )
             .map_err(|e| err(format!("image.text: {e}")))?,
         };
+        // Explicit pixels are orbital-frame coordinates as given; only text is mirrored.
+        let flip = if self.image.view == View::Ground && self.image.pixels.is_none() {
+            -1.0
+        } else {
+            1.0
+        };
         let (s, c) = self.image.rotation_deg.to_radians().sin_cos();
         Ok(px
             .into_iter()
-            .map(|[x, y]| [c * x - s * y, s * x + c * y])
+            .map(|[x, y]| [c * x - s * flip * y, s * x + c * flip * y])
             .collect())
     }
 
@@ -647,7 +745,7 @@ impl Scenario {
         positive("sim.step_s", self.sim.step_s)?;
         positive("sim.deadline_ms", self.sim.deadline_ms)?;
         positive("sim.substep_s", self.sim.substep_s)?;
-        let n = self.satellites()?;
+        let n = self.image_pixels()?.len();
         if n < 2 {
             return Err(err(format!(
                 "image: {n} pixel(s); a swarm needs at least 2"

@@ -1,40 +1,20 @@
 //! The environment of the truth: gravity (thesis eq. 4–5), density along the orbit
-//! (GOST R 25645.166-2004 or exponential), and the aerodynamic force of eq. (6) with
-//! the *true* ε, η.
+//! (GOST R 25645.166-2004 or exponential, `model::density`), and the aerodynamic force
+//! of eq. (6) with the *true* ε, η.
 
 use model::aero::{self, AeroCoeffs, Attitude};
-use model::atmosphere::{
-    geodetic_height_km, spherical_height_km, Exponential, GostInputs, GostPrepared,
-};
+use model::density::DensityField;
+pub use model::density::SlowTerms;
 use model::frames::OrbitalFrame;
 use model::gravity::Gravity;
-use model::time::{sun_ra_dec, Epoch};
 use model::V3;
-use msgs::scenario::{AltitudeKind, AtmosphereModel, GravityModel, Scenario};
-
-/// Density model of the truth.
-#[derive(Clone, Debug)]
-pub enum Density {
-    Gost(Box<GostPrepared>),
-    Exponential(Exponential),
-}
-
-/// Quantities that change slowly and are evaluated once per control step: the Sun's
-/// right ascension and declination (for the GOST diurnal bulge) and the day of year.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SlowTerms {
-    pub sun_ra: f64,
-    pub sun_dec: f64,
-    pub day_of_year: f64,
-}
+use msgs::scenario::Scenario;
 
 /// Everything the propagator needs to evaluate the force on one satellite.
 #[derive(Clone, Debug)]
 pub struct Environment {
     pub gravity: Gravity,
-    pub density: Density,
-    pub altitude: AltitudeKind,
-    pub epoch: Epoch,
+    pub density: DensityField,
     /// Earth rotation rate when the atmosphere co-rotates, else None.
     pub rotating_atmosphere: Option<f64>,
     /// Aerodynamic forces on at all.
@@ -50,29 +30,9 @@ pub struct Environment {
 impl Environment {
     /// Builds the environment of a (validated) scenario.
     pub fn from_scenario(s: &Scenario) -> Environment {
-        let gravity = Gravity {
-            mu: s.earth.mu,
-            j2: s.earth.j2,
-            radius: s.earth.radius_m,
-            use_j2: s.earth.gravity == GravityModel::J2,
-        };
-        let density = match s.atmosphere.model {
-            AtmosphereModel::Gost2004 => Density::Gost(Box::new(GostPrepared::new(&GostInputs {
-                f107: s.atmosphere.f107,
-                f81: s.atmosphere.f81,
-                kp: s.atmosphere.kp,
-            }))),
-            AtmosphereModel::Exponential => Density::Exponential(Exponential {
-                rho0: s.atmosphere.rho0_kgm3,
-                h0_km: s.atmosphere.h0_km,
-                scale_km: s.atmosphere.scale_km,
-            }),
-        };
         Environment {
-            gravity,
-            density,
-            altitude: s.atmosphere.altitude,
-            epoch: model::time::Epoch::parse(&s.orbit.epoch).expect("validated epoch"),
+            gravity: s.gravity(),
+            density: s.density_field(),
             rotating_atmosphere: s
                 .earth
                 .rotating_atmosphere
@@ -87,34 +47,21 @@ impl Environment {
         }
     }
 
-    /// Sun position and day of year at simulation time t (s since the epoch).
+    /// Sun-dependent terms and day of year at simulation time t (s since the epoch).
     pub fn slow_terms(&self, t: f64) -> SlowTerms {
-        let e = self.epoch.plus_seconds(t);
-        let (sun_ra, sun_dec) = sun_ra_dec(e.julian_date());
-        SlowTerms {
-            sun_ra,
-            sun_dec,
-            day_of_year: e.day_of_year(),
-        }
+        self.density.slow_terms(t)
     }
 
-    /// Altitude of a position, km: spherical |r| − R_E or geodetic (WGS-84).
+    /// Altitude of a position, km (the density model's convention).
     #[inline]
     pub fn altitude_km(&self, r: &V3) -> f64 {
-        match self.altitude {
-            AltitudeKind::Spherical => spherical_height_km(*r, self.gravity.radius),
-            AltitudeKind::Geodetic => geodetic_height_km(*r),
-        }
+        self.density.altitude_km(r)
     }
 
     /// True density at position r (ECI), kg/m³.
     #[inline]
     pub fn density_at(&self, slow: &SlowTerms, r: &V3) -> f64 {
-        let h = self.altitude_km(r);
-        match &self.density {
-            Density::Gost(g) => g.density(h, *r, slow.sun_ra, slow.sun_dec, slow.day_of_year),
-            Density::Exponential(e) => e.density(h),
-        }
+        self.density.density(slow, r)
     }
 
     /// Velocity relative to the air: v − ω_E × r when the atmosphere co-rotates.

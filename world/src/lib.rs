@@ -5,7 +5,10 @@
 pub mod accuracy;
 pub mod environment;
 pub mod launch;
+pub mod metrics;
 pub mod propagator;
+pub mod simulation;
 
 pub use environment::Environment;
 pub use propagator::{Actuation, Propagator};
+pub use simulation::Simulation;

@@ -125,21 +125,31 @@ impl Propagator {
     /// density factors (held over the step). Satellites separating in (t, t1] start
     /// at their separation instant.
     pub fn advance(&mut self, t1: f64, acts: &[Actuation], fluct: &[f64]) {
+        self.advance_parallel(t1, acts, fluct, 1)
+    }
+
+    /// [`Propagator::advance`], on rayon's worker threads when `threads > 1`
+    /// (satellites are independent, so the result is bit-identical either way).
+    pub fn advance_parallel(&mut self, t1: f64, acts: &[Actuation], fluct: &[f64], threads: usize) {
         let t0 = self.t;
         let slow = self.env.slow_terms(t0);
-        let mut out = Vec::with_capacity(self.bodies.len());
-        for (k, b) in self.bodies.iter().enumerate() {
+        let one = |k: usize| -> Option<Cartesian> {
+            let b = &self.bodies[k];
             if b.t_sep > t1 {
-                out.push(None);
-                continue;
+                return None;
             }
             let start = b.t_sep.max(t0);
             let act = acts.get(k).copied().unwrap_or_default();
             let fl = fluct.get(k).copied().unwrap_or(1.0);
-            out.push(Some(
-                self.integrate_body(&b.state, start, t1, &act, fl, &slow),
-            ));
-        }
+            Some(self.integrate_body(&b.state, start, t1, &act, fl, &slow))
+        };
+        let n = self.bodies.len();
+        let out: Vec<Option<Cartesian>> = if threads <= 1 {
+            (0..n).map(one).collect()
+        } else {
+            use rayon::prelude::*;
+            (0..n).into_par_iter().map(one).collect()
+        };
         for (b, s) in self.bodies.iter_mut().zip(out) {
             if let Some(s) = s {
                 b.state = s;

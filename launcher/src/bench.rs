@@ -1,0 +1,82 @@
+//! `skywriter bench study [SCENARIO]`: wall time of a whole in-process run and where it
+//! goes, plus per-call costs of the hot functions. Timing lives here, never in tests.
+
+use crate::inprocess;
+use msgs::Scenario;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+/// Runs the scenario `repeat` times in-process and prints the timings.
+pub fn study(path: &Path, sets: &[String], repeat: usize, threads: usize) -> Result<(), String> {
+    let s = Scenario::from_file(path, sets).map_err(|e| e.to_string())?;
+    println!(
+        "bench study: {} ({} satellites, {} h, {} steps), {} threads, {} runs",
+        s.name,
+        s.satellites().map_err(|e| e.to_string())?,
+        s.sim.duration_h,
+        (s.sim.duration_h * 3600.0 / s.sim.step_s).round(),
+        threads,
+        repeat
+    );
+    let mut walls = Vec::new();
+    for k in 0..repeat.max(1) {
+        let t0 = Instant::now();
+        let (sim, tm) = inprocess::run_timed(&s, threads, &mut |_, _, _| {})?;
+        let wall = t0.elapsed().as_secs_f64();
+        walls.push(wall);
+        println!(
+            "run {k}: wall {wall:.3} s  (estimates {:.3}, control {:.3}, metrics+record {:.3}, propagation {:.3}); {} steps, {:.0} steps/s",
+            tm.estimates,
+            tm.control,
+            tm.record,
+            tm.propagate,
+            sim.step,
+            sim.step as f64 / wall
+        );
+    }
+    walls.sort_by(f64::total_cmp);
+    println!(
+        "wall: min {:.3} s, median {:.3} s",
+        walls[0],
+        walls[walls.len() / 2]
+    );
+    micro(&s);
+    Ok(())
+}
+
+/// Per-call costs of the density model, the full right-hand side and one controller.
+fn micro(s: &Scenario) {
+    let env = world::Environment::from_scenario(s);
+    let c = world::launch::carrier_initial(s);
+    let slow = env.slow_terms(0.0);
+    let n = 2_000_000;
+    let t0 = Instant::now();
+    let mut acc = 0.0;
+    for k in 0..n {
+        let mut r = c.r;
+        r.x += k as f64 * 1e-3;
+        acc += env.density_at(&slow, black_box(&r));
+    }
+    black_box(acc);
+    let dens = t0.elapsed().as_secs_f64() / n as f64;
+    let act = world::Actuation::Attitude(model::aero::Attitude {
+        theta: 0.5,
+        phi: 0.3,
+    });
+    let y = c.to_vec6();
+    let t0 = Instant::now();
+    let mut acc = 0.0;
+    for k in 0..n {
+        let mut yy = y;
+        yy[0] += k as f64 * 1e-3;
+        acc += world::propagator::rhs(&env, &slow, &act, 1.0, black_box(&yy))[3];
+    }
+    black_box(acc);
+    let rhs = t0.elapsed().as_secs_f64() / n as f64;
+    println!(
+        "per call: GOST density {:.0} ns, full right-hand side (gravity+J2+density+eq. 6) {:.0} ns",
+        dens * 1e9,
+        rhs * 1e9
+    );
+}

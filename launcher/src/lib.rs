@@ -1,0 +1,10 @@
+//! The `skywriter` command as a library: the in-process driver, run directories and
+//! reports, so that tests drive exactly what users run.
+
+pub mod bench;
+pub mod check;
+pub mod inprocess;
+pub mod report;
+pub mod run;
+pub mod rundir;
+pub mod sweep;

@@ -1,0 +1,194 @@
+//! `skywriter sweep SCENARIO --param KEY=V1,V2,... [--set KEY=VALUE]... [--out DIR]`:
+//! one in-process run per value, spread over the cores, and a table (CSV and
+//! Markdown) of what came out.
+
+use crate::{inprocess, rundir};
+use msgs::Scenario;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// One row of a sweep table.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub value: String,
+    pub summary: Value,
+}
+
+/// Columns of the table: (header, summary key).
+pub const COLUMNS: &[(&str, &str)] = &[
+    ("converged_h", "converged_h"),
+    ("image_formed_h", "image_formed_h"),
+    ("final_median_m", "final_median_m"),
+    ("final_rms_m", "final_rms_m"),
+    ("final_max_m", "final_max_m"),
+    ("final_in_place_frac", "final_in_place_frac"),
+    ("altitude_start_km", "altitude_start_km"),
+    ("altitude_end_km", "altitude_end_km"),
+    ("reentry_h", "reentry_h"),
+];
+
+fn cell(v: &Value) -> String {
+    match v {
+        Value::Null => "—".into(),
+        Value::Number(n) => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x.abs() >= 100.0 {
+                format!("{x:.0}")
+            } else {
+                format!("{x:.2}")
+            }
+        }
+        other => other.to_string(),
+    }
+}
+
+/// Runs the sweep; returns the rows in the order of the values.
+pub fn sweep(
+    s0: &Path,
+    param: &str,
+    sets: &[String],
+    workers: usize,
+    quiet: bool,
+) -> Result<(String, Vec<Row>), String> {
+    let (key, values) = param
+        .split_once('=')
+        .ok_or_else(|| format!("--param {param}: expected KEY=V1,V2,..."))?;
+    let values: Vec<String> = values
+        .split(',')
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect();
+    if values.is_empty() {
+        return Err(format!("--param {param}: no values"));
+    }
+    // Validate every variant before running any.
+    let mut scenarios = Vec::new();
+    for v in &values {
+        let mut all = sets.to_vec();
+        all.push(format!("{key}={v}"));
+        scenarios.push(Scenario::from_file(s0, &all).map_err(|e| e.to_string())?);
+    }
+    let jobs = Arc::new(Mutex::new((0..values.len()).collect::<Vec<_>>()));
+    let results: Arc<Mutex<Vec<Option<Result<Value, String>>>>> =
+        Arc::new(Mutex::new(vec![None; values.len()]));
+    std::thread::scope(|sc| {
+        for _ in 0..workers.max(1) {
+            let jobs = Arc::clone(&jobs);
+            let results = Arc::clone(&results);
+            let scenarios = &scenarios;
+            let values = &values;
+            sc.spawn(move || loop {
+                let Some(i) = jobs.lock().map(|mut j| j.pop()).unwrap_or(None) else {
+                    break;
+                };
+                let t0 = Instant::now();
+                let out = inprocess::run(&scenarios[i], 1, &mut |_, _, _| {}).map(|sim| {
+                    rundir::summary(
+                        &sim,
+                        "in-process",
+                        t0.elapsed().as_secs_f64(),
+                        Value::Null,
+                        0,
+                        Value::Array(vec![]),
+                    )
+                });
+                if !quiet {
+                    match &out {
+                        Ok(sm) => eprintln!(
+                            "  {key} = {}: converged_h {}, image_formed_h {} ({:.1} s)",
+                            values[i],
+                            cell(&sm["converged_h"]),
+                            cell(&sm["image_formed_h"]),
+                            t0.elapsed().as_secs_f64()
+                        ),
+                        Err(e) => eprintln!("  {key} = {}: failed: {e}", values[i]),
+                    }
+                }
+                if let Ok(mut r) = results.lock() {
+                    r[i] = Some(out);
+                }
+            });
+        }
+    });
+    let results = Arc::try_unwrap(results)
+        .map_err(|_| "sweep threads".to_string())?
+        .into_inner()
+        .map_err(|e| e.to_string())?;
+    let mut rows = Vec::new();
+    for (v, r) in values.iter().zip(results) {
+        let summary = r.unwrap_or_else(|| Err("not run".into()))?;
+        rows.push(Row {
+            value: v.clone(),
+            summary,
+        });
+    }
+    Ok((key.to_string(), rows))
+}
+
+/// The table as CSV.
+pub fn csv(key: &str, rows: &[Row]) -> String {
+    let mut out = format!(
+        "{key},{}\n",
+        COLUMNS.iter().map(|c| c.0).collect::<Vec<_>>().join(",")
+    );
+    for r in rows {
+        let cells: Vec<String> = COLUMNS
+            .iter()
+            .map(|(_, k)| match &r.summary[*k] {
+                Value::Null => String::new(),
+                v => v.to_string(),
+            })
+            .collect();
+        out += &format!("{},{}\n", r.value, cells.join(","));
+    }
+    out
+}
+
+/// The table as Markdown.
+pub fn markdown(key: &str, rows: &[Row]) -> String {
+    let mut out = format!(
+        "| {key} | {} |\n",
+        COLUMNS.iter().map(|c| c.0).collect::<Vec<_>>().join(" | ")
+    );
+    out += &format!("|{}\n", "---|".repeat(COLUMNS.len() + 1));
+    for r in rows {
+        let cells: Vec<String> = COLUMNS.iter().map(|(_, k)| cell(&r.summary[*k])).collect();
+        out += &format!("| {} | {} |\n", r.value, cells.join(" | "));
+    }
+    out
+}
+
+/// `skywriter sweep`: runs and writes DIR/sweep.csv, DIR/sweep.md, DIR/summaries.json.
+pub fn run(
+    s0: &Path,
+    param: &str,
+    sets: &[String],
+    out: Option<PathBuf>,
+    workers: usize,
+    quiet: bool,
+) -> Result<PathBuf, String> {
+    let (key, rows) = sweep(s0, param, sets, workers, quiet)?;
+    let name = Scenario::from_file(s0, sets)
+        .map_err(|e| e.to_string())?
+        .name;
+    let dir = out.unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("sweep-{name}-{}", key.replace('.', "_")))
+    });
+    rundir::prepare(&dir)?;
+    let md = markdown(&key, &rows);
+    std::fs::write(dir.join("sweep.csv"), csv(&key, &rows)).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("sweep.md"), &md).map_err(|e| e.to_string())?;
+    let all: Vec<Value> = rows
+        .iter()
+        .map(|r| serde_json::json!({"value": r.value, "summary": r.summary}))
+        .collect();
+    std::fs::write(
+        dir.join("summaries.json"),
+        serde_json::to_string_pretty(&all).unwrap_or_default(),
+    )
+    .map_err(|e| e.to_string())?;
+    println!("{md}");
+    Ok(dir)
+}

@@ -1,0 +1,311 @@
+//! `Simulation`: the whole truth of a run as a transport-free core — cluster launch,
+//! propagation, navigation estimates per agent, actuation of the commands (held
+//! between steps), image metrics, recording and re-entry detection. It knows nothing
+//! of processes: the in-process driver and the world process feed it commands alike.
+
+use crate::environment::Environment;
+use crate::launch::separations;
+use crate::metrics::{image_metrics, ImageMetrics};
+use crate::propagator::{Actuation, Propagator};
+use model::frames::{relative_in_frame, Cartesian, OrbitalFrame, Relative};
+use model::reference::{pair_reference, PhaseClock};
+use model::V3;
+use msgs::scenario::{Actuation as ActuationMode, Scenario};
+use msgs::{Command, Estimate, Peer};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Serialize;
+
+/// Altitude below which a satellite has re-entered and the run ends, km.
+pub const REENTRY_KM: f64 = 100.0;
+
+/// What the recorder keeps of one control step (at its start time).
+#[derive(Clone, Debug, Serialize)]
+pub struct StepRecord {
+    pub step: u64,
+    pub t_s: f64,
+    pub separated: usize,
+    pub image: ImageMetrics,
+    /// Error of satellite 2 relative to satellite 1 (indices 1 and 0), truth, in OSK of
+    /// satellite 1 (thesis fig. 8, 15), m.
+    pub pair_error_m: [f64; 3],
+    /// Satellite 1's averaged command u (eq. 12), m/s².
+    pub u1: [f64; 3],
+    /// Satellite 1's wanted force −u after the mapping, m/s².
+    pub f_wanted1: [f64; 3],
+    /// The force actually applied to satellite 1 at the step start, OSK, m/s².
+    pub f_applied1: [f64; 3],
+    /// Satellite 1's authority estimate k, m/s².
+    pub k1: f64,
+    pub alt_mean_km: f64,
+    pub alt_min_km: f64,
+    pub alt_max_km: f64,
+    /// True density at satellite 1, kg/m³.
+    pub rho1: f64,
+}
+
+/// The truth simulation of a scenario.
+pub struct Simulation {
+    pub scenario: Scenario,
+    pub pixels: Vec<[f64; 2]>,
+    pub prop: Propagator,
+    pub clock: PhaseClock,
+    pub step: u64,
+    pub n_steps: u64,
+    pub step_s: f64,
+    held: Vec<Option<Command>>,
+    fluct_state: Vec<f64>,
+    fluct: Vec<f64>,
+    fluct_rng: ChaCha8Rng,
+    /// First re-entry: (time s, satellite).
+    pub reentry: Option<(f64, usize)>,
+    pub records: Vec<StepRecord>,
+    /// Truth rows (t, satellite, state) for every separated satellite at every step.
+    pub truth: Vec<(f64, usize, Cartesian)>,
+    /// Worker threads for the propagation (results do not depend on it).
+    pub threads: usize,
+}
+
+impl Simulation {
+    /// Sets up a (validated) scenario: pixels, launch, propagator.
+    pub fn new(s: &Scenario) -> Result<Simulation, String> {
+        let pixels = s.pixels().map_err(|e| e.to_string())?;
+        let n = pixels.len();
+        let env = Environment::from_scenario(s);
+        let launches = separations(s, &env, n, s.sim.integrator, s.sim.substep_s);
+        let prop = Propagator::new(env, s.sim.integrator, s.sim.substep_s, launches);
+        let n_steps = (s.sim.duration_h * 3600.0 / s.sim.step_s).round() as u64;
+        Ok(Simulation {
+            scenario: s.clone(),
+            pixels,
+            prop,
+            clock: s.phase_clock(),
+            step: 0,
+            n_steps,
+            step_s: s.sim.step_s,
+            held: vec![None; n],
+            fluct_state: vec![0.0; n],
+            fluct: vec![1.0; n],
+            fluct_rng: ChaCha8Rng::seed_from_u64(s.atmosphere.fluctuation_seed),
+            reentry: None,
+            records: Vec::with_capacity(n_steps as usize + 1),
+            truth: Vec::with_capacity((n_steps as usize + 1) * n),
+            threads: 1,
+        })
+    }
+
+    pub fn satellites(&self) -> usize {
+        self.pixels.len()
+    }
+
+    /// Current simulated time, s.
+    pub fn t(&self) -> f64 {
+        self.step as f64 * self.step_s
+    }
+
+    pub fn done(&self) -> bool {
+        self.step >= self.n_steps || self.reentry.is_some()
+    }
+
+    /// Indices of the satellites that have separated by now.
+    pub fn separated(&self) -> Vec<usize> {
+        (0..self.satellites())
+            .filter(|k| self.prop.bodies[*k].separated)
+            .collect()
+    }
+
+    /// Navigation estimates of this step, one per separated satellite (None for the
+    /// others): own ECI state and every other separated satellite's relative state in
+    /// OSK_i, truth plus Gaussian noise (`[navigation]`). Each (step, agent) draws its
+    /// noise from its own seeded stream, so the estimates do not depend on the order or
+    /// the threads they are computed on.
+    pub fn estimates(&self) -> Vec<Option<Estimate>> {
+        let live = self.separated();
+        let n = self.satellites();
+        let one = |i: usize| -> Option<Estimate> {
+            if !self.prop.bodies[i].separated {
+                return None;
+            }
+            Some(self.estimate_of(i, &live))
+        };
+        if self.threads <= 1 {
+            (0..n).map(one).collect()
+        } else {
+            use rayon::prelude::*;
+            (0..n).into_par_iter().map(one).collect()
+        }
+    }
+
+    /// Agent i's estimate (see [`Simulation::estimates`]).
+    pub fn estimate_of(&self, i: usize, live: &[usize]) -> Estimate {
+        let nav = &self.scenario.navigation;
+        let (sp, sv) = (nav.position_sigma_m, nav.velocity_sigma_mps);
+        let noisy = sp > 0.0 || sv > 0.0;
+        // splitmix-style mixing of (seed, step, agent) into one stream seed.
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            nav.seed
+                ^ self.step.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9),
+        );
+        let mut noise = |sigma: f64| -> V3 {
+            if sigma == 0.0 {
+                return V3::zeros();
+            }
+            let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
+            V3::new(g(), g(), g()) * sigma
+        };
+        let si = self.prop.bodies[i].state;
+        let f = OrbitalFrame::from_state(&si);
+        let mut peers = Vec::with_capacity(live.len().saturating_sub(1));
+        for &j in live {
+            if j == i {
+                continue;
+            }
+            let mut rel = relative_in_frame(&f, &si, &self.prop.bodies[j].state);
+            if noisy {
+                rel.p += noise(sp);
+                rel.v += noise(sv);
+            }
+            peers.push(Peer { sat: j, rel });
+        }
+        let own = if noisy {
+            Cartesian::new(si.r + noise(sp), si.v + noise(sv))
+        } else {
+            si
+        };
+        Estimate {
+            step: self.step,
+            t: self.t(),
+            sat: i,
+            own,
+            peers,
+        }
+    }
+
+    /// Takes this step's commands (those for other steps are ignored); a satellite
+    /// without a fresh command keeps its last one.
+    pub fn apply(&mut self, cmds: &[Option<Command>]) {
+        for (k, c) in cmds.iter().enumerate() {
+            if let Some(c) = c {
+                if c.step == self.step && k < self.held.len() {
+                    self.held[k] = Some(*c);
+                }
+            }
+        }
+    }
+
+    fn actuation(&self, k: usize) -> Actuation {
+        match (self.scenario.control.actuation, &self.held[k]) {
+            (ActuationMode::Force, Some(c)) => Actuation::Force(c.force),
+            (ActuationMode::Force, None) => Actuation::Force(V3::zeros()),
+            (ActuationMode::Attitude, Some(c)) => Actuation::Attitude(c.attitude),
+            (ActuationMode::Attitude, None) => Actuation::default(),
+        }
+    }
+
+    /// Records the state at the current step (call after `apply`).
+    pub fn record(&mut self) {
+        let t = self.t();
+        let live = self.separated();
+        let states: Vec<(usize, Cartesian)> = live
+            .iter()
+            .map(|k| (*k, self.prop.bodies[*k].state))
+            .collect();
+        for (k, s) in &states {
+            self.truth.push((t, *k, *s));
+        }
+        let image = image_metrics(
+            &states,
+            &self.pixels,
+            &self.clock,
+            t,
+            self.scenario.image.spacing_m,
+        );
+        let env = &self.prop.env;
+        let slow = env.slow_terms(t);
+        let alts: Vec<f64> = states.iter().map(|(_, s)| env.altitude_km(&s.r)).collect();
+        let b0 = &self.prop.bodies[0].state;
+        let mut pair_error_m = [0.0; 3];
+        if live.contains(&1) {
+            let rel = relative_in_frame(
+                &OrbitalFrame::from_state(b0),
+                b0,
+                &self.prop.bodies[1].state,
+            );
+            let ph = self.clock.phase(
+                t,
+                &crate::metrics::centroid(&states.iter().map(|s| s.1).collect::<Vec<_>>()),
+            );
+            let des: Relative = pair_reference(self.pixels[0], self.pixels[1], &ph);
+            let e = rel.p - des.p;
+            pair_error_m = [e.x, e.y, e.z];
+        }
+        let c0 = self.held[0].unwrap_or_default();
+        let f_applied = match self.actuation(0) {
+            Actuation::Force(f) => f,
+            Actuation::Attitude(a) => {
+                let fr = OrbitalFrame::from_state(b0);
+                fr.to_local(&env.attitude_accel(&slow, &b0.r, &b0.v, &a, self.fluct[0]))
+            }
+        };
+        let n = alts.len().max(1) as f64;
+        self.records.push(StepRecord {
+            step: self.step,
+            t_s: t,
+            separated: live.len(),
+            image,
+            pair_error_m,
+            u1: [c0.u.x, c0.u.y, c0.u.z],
+            f_wanted1: [c0.force.x, c0.force.y, c0.force.z],
+            f_applied1: [f_applied.x, f_applied.y, f_applied.z],
+            k1: c0.k,
+            alt_mean_km: alts.iter().sum::<f64>() / n,
+            alt_min_km: alts.iter().cloned().fold(f64::INFINITY, f64::min),
+            alt_max_km: alts.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            rho1: env.density_at(&slow, &b0.r) * self.fluct[0],
+        });
+    }
+
+    /// Integrates one control step with the held commands, draws the next density
+    /// fluctuations, and checks for re-entry.
+    pub fn advance(&mut self) {
+        let acts: Vec<Actuation> = (0..self.satellites()).map(|k| self.actuation(k)).collect();
+        let t1 = (self.step + 1) as f64 * self.step_s;
+        self.prop
+            .advance_parallel(t1, &acts, &self.fluct, self.threads);
+        self.step += 1;
+        let a = &self.scenario.atmosphere;
+        if a.fluctuation_sigma > 0.0 {
+            let phi = if a.fluctuation_tau_s > 0.0 {
+                (-self.step_s / a.fluctuation_tau_s).exp()
+            } else {
+                0.0
+            };
+            for k in 0..self.fluct.len() {
+                let xi: f64 = StandardNormal.sample(&mut self.fluct_rng);
+                self.fluct_state[k] =
+                    phi * self.fluct_state[k] + (1.0 - phi * phi).sqrt() * a.fluctuation_sigma * xi;
+                self.fluct[k] = (1.0 + self.fluct_state[k]).max(0.0);
+            }
+        }
+        for k in self.separated() {
+            if self.prop.env.altitude_km(&self.prop.bodies[k].state.r) < REENTRY_KM {
+                self.reentry = Some((self.t(), k));
+                break;
+            }
+        }
+    }
+
+    /// One whole step: take the commands, record, integrate.
+    pub fn step_with(&mut self, cmds: &[Option<Command>]) {
+        self.apply(cmds);
+        self.record();
+        self.advance();
+    }
+
+    /// Records the final state (after the last step).
+    pub fn finish(&mut self) {
+        self.record();
+    }
+}
