@@ -68,8 +68,10 @@ pub struct Controller {
     pub sat: usize,
     pub cfg: Config,
     density: DensityField,
-    sail: Sail,
+    pub sail: Sail,
     gain: Option<Gain>,
+    /// State of `law = "sailing"`.
+    pub sailing: crate::sailing::SailingState,
     /// Gains designed so far (for reports).
     pub designs: u64,
 }
@@ -90,6 +92,7 @@ impl Controller {
             cfg,
             density,
             gain: None,
+            sailing: Default::default(),
             designs: 0,
         }
     }
@@ -191,8 +194,17 @@ impl Controller {
             .collect()
     }
 
-    /// The command of step `est.step` (DESIGN §4).
+    /// The command of step `est.step` (DESIGN §4), by the scenario's law.
     pub fn command(&mut self, est: &Estimate) -> Command {
+        match self.cfg.law {
+            ControlLaw::Sailing => crate::sailing::command(self, est),
+            _ => self.thesis_command(est),
+        }
+    }
+
+    /// The thesis's controller (Cartesian or curvilinear LQR, eq. 12 averaging, the
+    /// scenario's force mapping), or edge-on sails when the law is off.
+    pub fn thesis_command(&mut self, est: &Estimate) -> Command {
         let mut cmd = Command {
             step: est.step,
             sat: self.sat,

@@ -5,5 +5,6 @@
 
 pub mod controller;
 pub mod mapping;
+pub mod sailing;
 
 pub use controller::Controller;

@@ -541,6 +541,19 @@ mod tests {
         let t0 = std::time::Instant::now();
         let files = draw_all(Path::new(&dir), &ReportOptions { svg: true }).unwrap();
         println!("{dir}: {:.2} s, {files:?}", t0.elapsed().as_secs_f64());
+        // A few frames of the animation as PNG, to look at.
+        let gif = Path::new(&dir).join("image.gif");
+        if gif.is_file() {
+            let (w, h, frames) = decode_gif(&gif);
+            for k in [0, frames.len() / 4, frames.len() / 2, frames.len() - 1] {
+                write_png(
+                    &Path::new(&dir).join(format!("gif_frame_{k:03}.png")),
+                    w,
+                    h,
+                    &frames[k],
+                );
+            }
+        }
     }
 
     #[test]

@@ -278,6 +278,8 @@ pub struct Control {
     /// rate) or "tracking" (ψ advances with each agent's current orbital rate
     /// estimated from its own state, ψ = ∫ ω dt, computed alike by every agent).
     pub phase: PhaseLaw,
+    /// Settings of `law = "sailing"`.
+    pub sailing: crate::sailing::SailingConfig,
     /// Relative change of the agent's orbital rate ω that triggers a new LQR design
     /// (the gain's dependence on a0 is exact scaling, DESIGN §4 / `agent::controller`).
     pub gain_update_rel: f64,
@@ -294,6 +296,7 @@ impl Default for Control {
             force_mapping: ForceMapping::Thesis,
             phase: PhaseLaw::Fixed,
             gain_update_rel: 1e-2,
+            sailing: Default::default(),
         }
     }
 }
@@ -303,6 +306,8 @@ impl Default for Control {
 pub enum ControlLaw {
     Curvilinear,
     Cartesian,
+    /// Plans with the forces one sail can really make (`agent::sailing`).
+    Sailing,
     Off,
 }
 

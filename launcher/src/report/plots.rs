@@ -170,7 +170,7 @@ pub fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
     } else {
         pick(&[1.0], (decades + 9) / 10)
     };
-    if bold.len() < 3 {
+    if bold.len() < 4 {
         bold = pick(&ALL, 1);
     }
     let light = if decades <= 6 {
