@@ -9,7 +9,7 @@ use model::frames::{orbital_rate, Cartesian, OrbitalFrame, Relative};
 use model::lqr::lqr;
 use model::reference::{pair_reference, pixel_references, Phase, PhaseClock};
 use model::V3;
-use msgs::scenario::{ControlLaw, ForceMapping, Scenario};
+use msgs::scenario::{ControlLaw, ForceMapping, Scenario, VelocityFrame};
 use msgs::{Command, Estimate};
 use nalgebra::Matrix3x6;
 
@@ -22,12 +22,15 @@ pub struct Config {
     pub r: [f64; 3],
     pub threshold_m: f64,
     pub gain_update_rel: f64,
+    pub relative_velocity: VelocityFrame,
     pub mu: f64,
     pub coeffs: AeroCoeffs,
     pub sail_aom: f64,
     pub rotating_atmosphere: Option<f64>,
     pub clock: PhaseClock,
     pub pixels: Vec<[f64; 2]>,
+    /// Settings of `law = "sailing"` (`[control.sailing]`).
+    pub sailing: msgs::sailing::SailingConfig,
 }
 
 impl Config {
@@ -39,6 +42,7 @@ impl Config {
             r: s.control.r,
             threshold_m: s.control.threshold_m,
             gain_update_rel: s.control.gain_update_rel,
+            relative_velocity: s.control.relative_velocity,
             mu: s.earth.mu,
             coeffs: AeroCoeffs {
                 epsilon: s.satellite.epsilon,
@@ -51,6 +55,7 @@ impl Config {
                 .then_some(s.earth.rotation_rad_s),
             clock: s.phase_clock(),
             pixels,
+            sailing: s.control.sailing.clone(),
         }
     }
 }
@@ -225,7 +230,13 @@ impl Controller {
         let mut sum_all = V3::zeros();
         let mut sum_far = V3::zeros();
         let mut n_far = 0u32;
+        let inertial = self.cfg.relative_velocity == VelocityFrame::Inertial;
         for peer in &est.peers {
+            let mut peer = *peer;
+            if inertial {
+                // R_i(v_j − v_i) = ρ̇ + ω×ρ, ω×ρ = (ω ρ_z, 0, −ω ρ_x).
+                peer.rel.v += V3::new(omega * peer.rel.p.z, 0.0, -omega * peer.rel.p.x);
+            }
             let rj = &refs[peer.sat];
             let des = Relative {
                 p: rj.p - ri_ref.p,

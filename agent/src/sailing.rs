@@ -1,13 +1,342 @@
 //! A controller that plans with what one sail can really do (`control.law = "sailing"`).
+//!
+//! One sail at authority k = ρ v² S/m reaches only k·[p(θ), g(θ) cos φ, g(θ) sin φ]:
+//! every bit of lift comes with 6–8× as much drag, and nothing pushes forward. So the
+//! roles are separated (docs/sailing.md):
+//!
+//! * **swarm drag level** D(t) per unit k, which every agent computes alike from the
+//!   scenario and from the swarm's state as it sees it: high (the lift attitude's drag,
+//!   times the lift duty) during a *build phase*, low (`hold_drag`) after it. The
+//!   common level costs only altitude: all satellites lose it together.
+//! * **in-plane steering** by differential drag δd around D: a discrete LQR on the
+//!   satellite's in-plane error relative to the swarm centroid (x, z, ẋ, ż) with the
+//!   along-track force as its only input.
+//! * **out-of-plane building** by lift along ±e2 phased with the satellite's own
+//!   out-of-plane error velocity, a_y = −sat(2ζω ė_y) (bang-bang while far), in arcs of
+//!   half-width α around the peaks of |ė_y| (α = 90°: continuously). The lateral force
+//!   an attitude makes that is not wanted along e2 is turned into the radial direction,
+//!   with alternating sign from step to step, so that it averages out.
+//!
+//! The attitude is the control variable: θ is found from the drag wanted (p is monotonic
+//! on [0, π/2]), φ from the split of the lift between e2 and ±e3, and the force reported
+//! is k·planar_force(attitude), on the reachable set by construction.
+//!
+//! Errors are taken relative to the swarm centroid as the agent sees it (mean of its
+//! own and the peers' relative states), against its pixel's reference minus the mean
+//! reference of the live satellites — exactly how DESIGN §7 measures the image.
 
 use crate::controller::Controller;
+use model::aero::{self, Attitude};
+use model::frames::Relative;
+use model::hcw;
+use model::reference::pixel_references;
+use model::V3;
+use msgs::sailing::SailingConfig;
 use msgs::{Command, Estimate};
+use nalgebra::{Matrix4, RowVector4, Vector4};
 
 /// State the sailing controller keeps between steps.
 #[derive(Clone, Debug, Default)]
-pub struct SailingState {}
+pub struct SailingState {
+    /// The build phase has ended (latched; every agent evaluates it at the same steps).
+    pub built: bool,
+    /// Cached in-plane gain and the ω and step it was designed for.
+    gain: Option<(f64, f64, RowVector4<f64>)>,
+    /// Diagnostics of the last step (for tests and plots).
+    pub last: Diagnostics,
+}
+
+/// What the controller saw and decided at its last step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Diagnostics {
+    /// Own position and velocity error relative to the swarm centroid, OSK, against
+    /// the reference.
+    pub error_p: V3,
+    pub error_v: V3,
+    /// Own out-of-plane error amplitude, m.
+    pub amp_y: f64,
+    /// The build-phase quantile of the swarm's out-of-plane amplitudes, m.
+    pub swarm_amp_q: f64,
+    /// Swarm drag level D and this satellite's drag d, per unit k.
+    pub swarm_drag: f64,
+    pub drag: f64,
+    /// Out-of-plane acceleration wanted, m/s².
+    pub ay_wanted: f64,
+    /// The satellite is inside a lift arc.
+    pub in_arc: bool,
+    /// Centroid altitude lost since t = 0, km.
+    pub spent_km: f64,
+}
+
+/// θ with |p(θ)| = d (per unit k), by bisection (|p| rises monotonically on [0, π/2]).
+pub fn theta_for_drag(d: f64, c: &aero::AeroCoeffs) -> f64 {
+    let (mut lo, mut hi) = (0.0, std::f64::consts::FRAC_PI_2);
+    if d <= 0.0 {
+        return 0.0;
+    }
+    if d >= aero::p(hi, c).abs() {
+        return hi;
+    }
+    for _ in 0..60 {
+        let m = 0.5 * (lo + hi);
+        if aero::p(m, c).abs() < d {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The attitude that makes drag `d` (per unit k) with lateral force, per unit k,
+/// `ly` along e2 (clipped to what θ gives) and the rest along `zsign`·e3.
+/// Returns the attitude and the lateral force actually made along e2 (per unit k).
+pub fn attitude_for(d: f64, ly: f64, zsign: f64, c: &aero::AeroCoeffs) -> (Attitude, f64) {
+    let theta = theta_for_drag(d, c);
+    let l = aero::g(theta, c).abs();
+    if l <= 0.0 {
+        return (Attitude { theta, phi: 0.0 }, 0.0);
+    }
+    let fy = ly.clamp(-l, l);
+    let fz = zsign * (l * l - fy * fy).max(0.0).sqrt();
+    // Lateral force = g (cos φ, sin φ) with g < 0: (cos φ, sin φ) = −(fy, fz)/l.
+    let phi = (-fz).atan2(-fy);
+    (Attitude { theta, phi }, fy)
+}
+
+/// Discrete-time LQR gain of the in-plane HCW motion (x, z, ẋ, ż) with the along-track
+/// acceleration held over a step `dt` as the only input: u = −K e.
+pub fn inplane_gain(omega: f64, dt: f64, cfg: &SailingConfig) -> RowVector4<f64> {
+    const IDX: [usize; 4] = [0, 2, 3, 5];
+    let sub = |m: &nalgebra::Matrix6<f64>| Matrix4::from_fn(|r, c| m[(IDX[r], IDX[c])]);
+    let a = sub(&hcw::stm(omega, dt));
+    // B_d = ∫0^dt Φ(dt − τ) e_ẋ dτ by Simpson's rule.
+    let col = |t: f64| {
+        let m = hcw::stm(omega, t);
+        Vector4::new(m[(0, 3)], m[(2, 3)], m[(3, 3)], m[(5, 3)])
+    };
+    let b = dt / 6.0 * (col(dt) + 4.0 * col(0.5 * dt) + col(0.0));
+    let (ps, vs) = (cfg.inplane_pos_m, cfg.inplane_vel_mps);
+    let q = Matrix4::from_diagonal(&Vector4::new(
+        cfg.inplane_x_weight / (ps * ps),
+        1.0 / (ps * ps),
+        1.0 / (vs * vs),
+        1.0 / (vs * vs),
+    ));
+    let r = 1.0 / (cfg.inplane_acc_mps2 * cfg.inplane_acc_mps2);
+    let mut p = q;
+    let mut k = RowVector4::zeros();
+    for _ in 0..200_000 {
+        let pb = p * b;
+        let s = r + (b.transpose() * pb)[(0, 0)];
+        k = (pb.transpose() * a) / s;
+        let next = q + a.transpose() * p * a - a.transpose() * pb * k;
+        let change = (next - p).norm() / next.norm();
+        p = next;
+        if change < 1e-13 {
+            break;
+        }
+    }
+    k
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let pos = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+}
 
 /// The command of step `est.step` for `control.law = "sailing"`.
 pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
-    ctrl.thesis_command(est)
+    let mut cmd = Command {
+        step: est.step,
+        sat: ctrl.sat,
+        ..Default::default()
+    };
+    if est.peers.is_empty() {
+        cmd.attitude = Attitude::EDGE_ON;
+        return cmd;
+    }
+    let cfg = ctrl.cfg.sailing.clone();
+    let c = ctrl.cfg.coeffs;
+    let k = ctrl.authority(est);
+    let ph = ctrl.phase(est);
+    let w = ph.omega;
+    let refs = pixel_references(&ctrl.cfg.pixels, &ph);
+
+    // Centroid of the live swarm relative to me (OSK_i), and the mean reference.
+    let n = est.peers.len() as f64 + 1.0;
+    let mut cp = V3::zeros();
+    let mut cv = V3::zeros();
+    let mut rp = refs[ctrl.sat].p;
+    let mut rv = refs[ctrl.sat].v;
+    for peer in &est.peers {
+        cp += peer.rel.p;
+        cv += peer.rel.v;
+        rp += refs[peer.sat].p;
+        rv += refs[peer.sat].v;
+    }
+    let (cp, cv, rp, rv) = (cp / n, cv / n, rp / n, rv / n);
+    let err = |s: usize, p: V3, v: V3| Relative {
+        p: p - cp - (refs[s].p - rp),
+        v: v - cv - (refs[s].v - rv),
+    };
+    let amp = |e: &Relative| (e.p.y * e.p.y + (e.v.y / w) * (e.v.y / w)).sqrt();
+    let own = err(ctrl.sat, V3::zeros(), V3::zeros());
+    let amp_own = amp(&own);
+
+    // Outer loop: the build phase, evaluated by every agent at the same steps.
+    let a0 = (ctrl.cfg.mu / (ctrl.cfg.clock.omega0 * ctrl.cfg.clock.omega0)).cbrt();
+    let centroid = Controller::centroid(est);
+    let spent_km = (a0 - centroid.r.norm()) / 1e3;
+    let mut amps: Vec<f64> = est
+        .peers
+        .iter()
+        .map(|pr| amp(&err(pr.sat, pr.rel.p, pr.rel.v)))
+        .collect();
+    amps.push(amp_own);
+    let swarm_q = quantile(&mut amps, cfg.build_quantile);
+    let check = cfg.build_check_steps.max(1);
+    if !ctrl.sailing.built && est.step % check == 0 {
+        let separated = est.peers.len() + 1 == ctrl.cfg.pixels.len();
+        let done_amp = separated && swarm_q < cfg.build_tol_m;
+        let done_budget = cfg.budget_km > 0.0 && spent_km >= cfg.budget_km;
+        let done_time = cfg.build_max_h > 0.0 && est.t >= cfg.build_max_h * 3600.0;
+        ctrl.sailing.built = done_amp || done_budget || done_time;
+    }
+    let building = !ctrl.sailing.built;
+
+    // Swarm drag level.
+    let theta_l = cfg.theta_lift_deg.to_radians();
+    let p_l = aero::p(theta_l, &c).abs();
+    let alpha = cfg.arc_deg.clamp(1.0, 90.0).to_radians();
+    let continuous = cfg.arc_deg >= 90.0;
+    let duty = if continuous {
+        1.0
+    } else {
+        2.0 * alpha / std::f64::consts::PI
+    };
+    let swarm_drag = if building {
+        duty * p_l + if continuous { 0.0 } else { cfg.margin_drag }
+    } else if k > 0.0 {
+        cfg.hold_drag.min(cfg.hold_max_mps2 / k)
+    } else {
+        cfg.hold_drag
+    };
+
+    // In-plane: differential drag from the LQR (u = −K e, e = [x, z, ẋ, ż]).
+    let mut dd = 0.0;
+    if cfg.inplane && k > 0.0 {
+        let fresh = match ctrl.sailing.gain {
+            Some((w0, dt0, _)) => ((w0 - w) / w0).abs() > ctrl.cfg.gain_update_rel || dt0 <= 0.0,
+            None => true,
+        };
+        let dt = est.t / est.step.max(1) as f64;
+        let dt = if est.step == 0 || dt <= 0.0 { 60.0 } else { dt };
+        if fresh {
+            ctrl.sailing.gain = Some((w, dt, inplane_gain(w, dt, &cfg)));
+        }
+        let kg = ctrl.sailing.gain.map(|g| g.2).unwrap_or_default();
+        let e = Vector4::new(own.p.x, own.p.z, own.v.x, own.v.z);
+        let ax = -(kg * e)[(0, 0)];
+        // More drag = negative along-track acceleration.
+        dd = (-ax / k).clamp(-cfg.max_differential, cfg.max_differential);
+    }
+
+    // Out-of-plane: damping of the error oscillation, saturated (bang-bang when far).
+    let ay_want = -2.0 * cfg.y_damping * w * own.v.y;
+    let zsign = if est.step % 2 == 0 { 1.0 } else { -1.0 };
+    let lifting = building && !continuous && amp_own > cfg.lift_tol_m;
+    let in_arc = lifting && own.v.y.abs() >= alpha.cos() * w * amp_own;
+    let drag = if in_arc || (building && continuous) {
+        p_l + dd
+    } else if lifting {
+        cfg.margin_drag / (1.0 - duty) + dd
+    } else {
+        swarm_drag + dd
+    }
+    .clamp(0.0, ctrl.sail.p_max);
+    let ly = if k > 0.0 { ay_want / k } else { 0.0 };
+    let ly = if lifting && !in_arc { 0.0 } else { ly };
+    let (att, _) = attitude_for(drag, ly, zsign, &c);
+    let att = if k > 0.0 { att } else { Attitude::EDGE_ON };
+
+    cmd.attitude = att;
+    cmd.k = k;
+    cmd.force = k * aero::planar_force(&att, &c);
+    cmd.u = V3::new(-(swarm_drag + dd) * k, ay_want, 0.0);
+    cmd.averaged = est.peers.len() as u32;
+    ctrl.sailing.last = Diagnostics {
+        error_p: own.p,
+        error_v: own.v,
+        amp_y: amp_own,
+        swarm_amp_q: swarm_q,
+        swarm_drag,
+        drag,
+        ay_wanted: ay_want,
+        in_arc,
+        spent_km,
+    };
+    cmd
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model::aero::AeroCoeffs;
+
+    const C: AeroCoeffs = AeroCoeffs {
+        epsilon: 0.1,
+        eta: 0.1,
+    };
+
+    #[test]
+    fn theta_for_drag_inverts_p() {
+        for &t in &[0.05, 0.3, 0.56, 0.907, 1.3] {
+            let d = aero::p(t, &C).abs();
+            assert!((theta_for_drag(d, &C) - t).abs() < 1e-12);
+        }
+        assert_eq!(theta_for_drag(-1.0, &C), 0.0);
+        assert_eq!(theta_for_drag(5.0, &C), std::f64::consts::FRAC_PI_2);
+    }
+
+    #[test]
+    fn attitude_for_makes_the_drag_and_the_lift_asked_for() {
+        for &(d, ly, zs) in &[(0.86, 0.05, 1.0), (0.86, -0.2, -1.0), (0.3, 0.01, 1.0)] {
+            let (att, fy) = attitude_for(d, ly, zs, &C);
+            let f = aero::planar_force(&att, &C);
+            assert!((f.x + d).abs() < 1e-9, "drag {d}: {f:?}");
+            let l = aero::g(att.theta, &C).abs();
+            assert!((fy - ly.clamp(-l, l)).abs() < 1e-12);
+            assert!((f.y - fy).abs() < 1e-12, "{f:?} vs fy {fy}");
+            // The rest of the lateral force goes radially, with the sign asked for.
+            assert!(f.z * zs >= -1e-15);
+            assert!(((f.y * f.y + f.z * f.z).sqrt() - l).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn inplane_gain_stabilizes_hcw() {
+        let w = 1.15e-3;
+        let dt = 60.0;
+        let cfg = SailingConfig::default();
+        let k = inplane_gain(w, dt, &cfg);
+        let idx = [0, 2, 3, 5];
+        let m = hcw::stm(w, dt);
+        let a = Matrix4::from_fn(|r, c| m[(idx[r], idx[c])]);
+        let col = |t: f64| {
+            let m = hcw::stm(w, t);
+            Vector4::new(m[(0, 3)], m[(2, 3)], m[(3, 3)], m[(5, 3)])
+        };
+        let b = dt / 6.0 * (col(dt) + 4.0 * col(0.5 * dt) + col(0.0));
+        let cl = a - b * k;
+        let eig = cl.complex_eigenvalues();
+        for e in eig.iter() {
+            assert!(e.norm() < 1.0, "closed-loop eigenvalue {e}");
+        }
+    }
 }

@@ -34,6 +34,15 @@ enum Cmd {
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
+        /// Processes mode: use this run id (starts with "skyw-<pid>-"; tests).
+        #[arg(long, hide = true)]
+        run_id: Option<String>,
+        /// Processes mode, test hook: agent SAT exits with status 3 at STEP.
+        #[arg(long, hide = true, value_name = "SAT:STEP")]
+        agent_exit: Option<String>,
+        /// Processes mode: seconds the world waits for every agent to connect.
+        #[arg(long, hide = true)]
+        startup_timeout_s: Option<f64>,
     },
     /// Run a scenario for each value of one key (in one process, across the cores) and
     /// tabulate the results.
@@ -80,6 +89,17 @@ enum BenchCmd {
     },
 }
 
+/// `SAT:STEP` of `--agent-exit`.
+fn parse_agent_exit(v: Option<&str>) -> Result<Option<(usize, u64)>, String> {
+    let Some(v) = v else { return Ok(None) };
+    let bad = || format!("--agent-exit {v:?}: expected SAT:STEP, e.g. 3:10");
+    let (a, b) = v.split_once(':').ok_or_else(bad)?;
+    Ok(Some((
+        a.parse().map_err(|_| bad())?,
+        b.parse().map_err(|_| bad())?,
+    )))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
@@ -112,14 +132,24 @@ fn main() -> ExitCode {
             out,
             set,
             quiet,
-        } => run::run(&run::RunArgs {
-            scenario,
-            in_process,
-            out,
-            set,
-            quiet,
-        })
-        .map(|dir| println!("{}", dir.display())),
+            run_id,
+            agent_exit,
+            startup_timeout_s,
+        } => parse_agent_exit(agent_exit.as_deref()).and_then(|agent_exit| {
+            run::run(&run::RunArgs {
+                scenario,
+                in_process,
+                out,
+                set,
+                quiet,
+                proc: launcher::processes::ProcOptions {
+                    run_id,
+                    agent_exit,
+                    startup_timeout_s,
+                },
+            })
+            .map(|dir| println!("{}", dir.display()))
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,10 +8,12 @@
 //! Files written (PNG, and SVG copies when [`ReportOptions::svg`]):
 //! - `image_final.png`: the final image as seen from the ground, (x, −y), equal aspect;
 //! - `pair_error.png`: error of satellite 2 relative to satellite 1 (whole run and zoom);
-//! - `control.png`: wanted −u, wanted after mapping and applied force of satellite 1;
+//! - `control.png`: wanted −u, wanted after mapping fw and applied fa of satellite 1, x/y/z
+//!   (left: all on one scale; right: fw and fa on their own scale);
 //! - `altitude_density.png`: altitude (mean, min–max) and density at satellite 1;
 //! - `in_place.png`: fraction of pixels in place, RMS/median/max errors;
-//! - `image.gif`: the image forming, when `image_frames.csv` is there (no SVG copy).
+//! - `image.gif`: the image forming as seen from the ground, when `image_frames.csv` is
+//!   there (at most 180 frames, fewer if it would exceed 3 MiB; no SVG copy).
 //!
 //! `steps.csv` is required; a plot whose input file is missing (`image_final.csv`,
 //! `image_frames.csv`) is skipped; a missing `summary.json` only loses the annotations.

@@ -1,6 +1,6 @@
 //! `skywriter run SCENARIO [--in-process] [--out DIR] [--set KEY=VALUE]...`
 
-use crate::{inprocess, rundir};
+use crate::{inprocess, processes, rundir};
 use msgs::Scenario;
 use serde_json::Value;
 use std::io::IsTerminal;
@@ -14,6 +14,8 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     pub set: Vec<String>,
     pub quiet: bool,
+    /// Processes mode only: options for tests (run id, failure injection).
+    pub proc: processes::ProcOptions,
 }
 
 /// Progress printing: on a terminal one updating line, otherwise a plain line every 5 %.
@@ -86,20 +88,44 @@ pub fn threads() -> usize {
 /// Runs a scenario and writes its run directory; returns the directory.
 pub fn run(a: &RunArgs) -> Result<PathBuf, String> {
     let s = Scenario::from_file(&a.scenario, &a.set).map_err(|e| e.to_string())?;
-    if !a.in_process {
-        return Err(
-            "the processes mode (world + agent processes over iceoryx2) is not available in this build; \
-             run with --in-process"
-                .into(),
-        );
-    }
     let dir = a.out.clone().unwrap_or_else(|| rundir::default_dir(&s));
     rundir::prepare(&dir)?;
     let mut p = Progress::new(a.quiet, s.sim.step_s);
+    let n = s.satellites().map_err(|e| e.to_string())?;
+    if !a.in_process {
+        p.line(&format!(
+            "skywriter: {} — {n} satellites, {} h, processes (world + {n} agents over iceoryx2, deadline {} ms) → {}",
+            s.name,
+            s.sim.duration_h,
+            s.sim.deadline_ms,
+            dir.display()
+        ));
+        let r = processes::run(&s, &dir, &mut p, &a.proc)?;
+        let summary = r.summary;
+        let wall = summary["wall_s"].as_f64().unwrap_or(f64::NAN);
+        let lat = &summary["latency_us"];
+        p.line(&format!(
+            "done in {wall:.1} s: converged_h {}, image_formed_h {}, final median error {:.0} m, in place {:.0}%; round trip p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; {} missed commands",
+            fmt_h(&summary["converged_h"]),
+            fmt_h(&summary["image_formed_h"]),
+            summary["final_median_m"].as_f64().unwrap_or(f64::NAN),
+            100.0 * summary["final_in_place_frac"].as_f64().unwrap_or(0.0),
+            lat["p50"].as_f64().unwrap_or(f64::NAN),
+            lat["p99"].as_f64().unwrap_or(f64::NAN),
+            lat["max"].as_f64().unwrap_or(f64::NAN),
+            summary["missed_commands"].as_u64().unwrap_or(0),
+        ));
+        // run.log: the launcher's lines around the world's own log.
+        let log_path = dir.join("run.log");
+        let world_log = std::fs::read_to_string(&log_path).unwrap_or_default();
+        std::fs::write(&log_path, format!("{}{world_log}", p.log))
+            .map_err(|e| format!("{}: {e}", log_path.display()))?;
+        report(&dir)?;
+        return Ok(dir);
+    }
     p.line(&format!(
-        "skywriter: {} — {} satellites, {} h, in-process on {} threads → {}",
+        "skywriter: {} — {n} satellites, {} h, in-process on {} threads → {}",
         s.name,
-        s.satellites().map_err(|e| e.to_string())?,
         s.sim.duration_h,
         threads(),
         dir.display()

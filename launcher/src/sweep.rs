@@ -63,11 +63,14 @@ pub fn sweep(
     if values.is_empty() {
         return Err(format!("--param {param}: no values"));
     }
-    // Validate every variant before running any.
+    // Validate every variant before running any. `K1+K2=V,…` sets several keys to the
+    // same value (e.g. atmosphere.f107+atmosphere.f81=70,150).
     let mut scenarios = Vec::new();
     for v in &values {
         let mut all = sets.to_vec();
-        all.push(format!("{key}={v}"));
+        for k in key.split('+') {
+            all.push(format!("{}={v}", k.trim()));
+        }
         scenarios.push(Scenario::from_file(s0, &all).map_err(|e| e.to_string())?);
     }
     let jobs = Arc::new(Mutex::new((0..values.len()).collect::<Vec<_>>()));

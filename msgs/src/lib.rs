@@ -5,6 +5,7 @@
 pub mod sailing;
 pub mod scenario;
 pub mod types;
+pub mod ipc;
 
 pub use scenario::Scenario;
 pub use types::{Command, Estimate, Peer};

@@ -278,6 +278,10 @@ pub struct Control {
     /// rate) or "tracking" (ψ advances with each agent's current orbital rate
     /// estimated from its own state, ψ = ∫ ω dt, computed alike by every agent).
     pub phase: PhaseLaw,
+    /// Frame of the relative velocities the pair errors use: "rotating" (ρ̇ seen in
+    /// the rotating OSK_i, what HCW and eq. 14 describe) or "inertial" (R_i(v_j − v_i),
+    /// without the −ω×ρ term — an experiment: a plausible slip in an implementation).
+    pub relative_velocity: VelocityFrame,
     /// Settings of `law = "sailing"`.
     pub sailing: crate::sailing::SailingConfig,
     /// Relative change of the agent's orbital rate ω that triggers a new LQR design
@@ -296,6 +300,7 @@ impl Default for Control {
             force_mapping: ForceMapping::Thesis,
             phase: PhaseLaw::Fixed,
             gain_update_rel: 1e-2,
+            relative_velocity: VelocityFrame::Rotating,
             sailing: Default::default(),
         }
     }
@@ -309,6 +314,13 @@ pub enum ControlLaw {
     /// Plans with the forces one sail can really make (`agent::sailing`).
     Sailing,
     Off,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VelocityFrame {
+    Rotating,
+    Inertial,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -199,3 +199,37 @@ fn matches_orekit_with_exponential_drag() {
         assert!(d < 1.0, "J2+drag {sat}: {d} m after 40 h");
     }
 }
+
+#[test]
+fn hcw_matches_nonlinear_relative_motion_and_its_error_shrinks_with_separation() {
+    // Reference: the nonlinear two-body motion of two satellites (our propagator,
+    // point mass, no drag, DP5 5 s) against the closed-form HCW solution (eq. 2–3)
+    // started from the same relative state. The linearisation error is second order
+    // in the separation ρ, so the error relative to ρ must shrink in proportion to ρ:
+    // halving ρ must at least nearly halve it (factor < 0.6).
+    let e = env(&["earth.gravity=point", "satellite.aero=false"]);
+    let mu = e.gravity.mu;
+    let chief = model::frames::circular_orbit(mu, 6.75e6, 0.9, 0.3, 0.0);
+    let omega = model::frames::orbital_rate(&chief);
+    let period = std::f64::consts::TAU / omega;
+    let mut rel_err = Vec::new();
+    for rho in [400.0, 200.0, 100.0] {
+        // A projected circular orbit (eq. 8) of radius ρ: closed in HCW.
+        let x0 = model::hcw::projected_circular(rho * 0.6, rho * 0.8, omega, 0.0);
+        let deputy = model::frames::absolute_state(&chief, &model::frames::Relative::from_vec6(&x0));
+        let mut p = Propagator::new(e.clone(), Method::Dp5, 5.0, vec![(0.0, chief), (0.0, deputy)]);
+        let mut worst: f64 = 0.0;
+        let steps = 60;
+        for k in 1..=steps {
+            let t = period * k as f64 / steps as f64;
+            p.advance(t, &[Actuation::default(); 2], &[1.0; 2]);
+            let rel = model::frames::relative_state(&p.bodies[0].state, &p.bodies[1].state);
+            let hcw = model::hcw::propagate(&x0, omega, t);
+            worst = worst.max((rel.p - hcw.fixed_rows::<3>(0)).norm());
+        }
+        // Absolute: sub-metre over one orbit at 400 m, decreasing with ρ.
+        rel_err.push(worst / rho);
+        assert!(worst < 1.0, "ρ = {rho} m: HCW error {worst:.3} m after one orbit");
+    }
+    assert!(rel_err[1] < 0.6 * rel_err[0] && rel_err[2] < 0.6 * rel_err[1], "relative errors {rel_err:?}");
+}

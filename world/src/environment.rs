@@ -25,6 +25,8 @@ pub struct Environment {
     pub body_aom: f64,
     /// The true aerodynamic coefficients.
     pub true_coeffs: AeroCoeffs,
+    /// The nominal coefficients the agents plan with.
+    pub nominal_coeffs: AeroCoeffs,
 }
 
 impl Environment {
@@ -43,6 +45,10 @@ impl Environment {
             true_coeffs: AeroCoeffs {
                 epsilon: s.satellite.true_epsilon.unwrap_or(s.satellite.epsilon),
                 eta: s.satellite.true_eta.unwrap_or(s.satellite.eta),
+            },
+            nominal_coeffs: AeroCoeffs {
+                epsilon: s.satellite.epsilon,
+                eta: s.satellite.eta,
             },
         }
     }
@@ -93,6 +99,20 @@ impl Environment {
         let n = f.to_eci(&att.normal());
         aero::sail_acceleration(&va, &n, rho, self.sail_aom, &self.true_coeffs)
             + aero::body_acceleration(&va, rho, self.body_aom, &self.true_coeffs)
+    }
+
+    /// The force the air really gives for a force planned with authority `k` and the
+    /// nominal coefficients at sail angle θ (see `Actuation::Planned`), OSK, m/s².
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn planned_force(&self, slow: &SlowTerms, r: &V3, v: &V3, f: &V3, k: f64, theta: f64, fluct: f64) -> V3 {
+        let va = self.air_velocity(r, v);
+        let k_true = self.density_at(slow, r) * fluct * va.norm_squared() * self.sail_aom;
+        let s = k_true / k;
+        let ratio = |t: f64, n: f64| if n.abs() > 1e-12 { t / n } else { 1.0 };
+        let rx = ratio(aero::p(theta, &self.true_coeffs), aero::p(theta, &self.nominal_coeffs));
+        let rl = ratio(aero::g(theta, &self.true_coeffs), aero::g(theta, &self.nominal_coeffs));
+        V3::new(f.x * s * rx, f.y * s * rl, f.z * s * rl)
     }
 
     /// Bus drag alone (added to a directly applied force in the "force" actuation).

@@ -7,6 +7,8 @@ pub mod environment;
 pub mod launch;
 pub mod metrics;
 pub mod propagator;
+pub mod rundir;
+pub mod server;
 pub mod simulation;
 
 pub use environment::Environment;

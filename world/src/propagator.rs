@@ -20,6 +20,13 @@ pub enum Actuation {
     /// A sail attitude in the satellite's orbital frame; the force is eq. (6) with the
     /// true flow (`control.actuation = "attitude"`).
     Attitude(Attitude),
+    /// The agent's wanted force per unit mass in its orbital frame, planned with its
+    /// authority estimate `k` and the nominal ε, η (`control.actuation = "force"`, the
+    /// thesis's simulation). What the air really gives scales with the truth:
+    /// f = f_wanted · (k_true / k) · [p_true(θ)/p(θ), g_true(θ)/g(θ), g_true(θ)/g(θ)],
+    /// k_true = ρ_true v² S/m with the true (fluctuating) density, θ the published
+    /// attitude. With exact knowledge this is the wanted force itself.
+    Planned { force: V3, k: f64, theta: f64 },
 }
 
 impl Default for Actuation {
@@ -64,6 +71,13 @@ pub fn rhs(env: &Environment, slow: &SlowTerms, act: &Actuation, fluct: f64, y: 
             a += env.body_accel(slow, &r, &v, fluct);
         }
         Actuation::Attitude(att) => a += env.attitude_accel(slow, &r, &v, att, fluct),
+        Actuation::Planned { force, k, theta } => {
+            if env.aero && *k > 0.0 && force.norm_squared() > 0.0 {
+                let fr = OrbitalFrame::from_state(&Cartesian::new(r, v));
+                a += fr.to_eci(&env.planned_force(slow, &r, &v, force, *k, *theta, fluct));
+            }
+            a += env.body_accel(slow, &r, &v, fluct);
+        }
     }
     Y::new(v.x, v.y, v.z, a.x, a.y, a.z)
 }

@@ -197,7 +197,11 @@ impl Simulation {
 
     fn actuation(&self, k: usize) -> Actuation {
         match (self.scenario.control.actuation, &self.held[k]) {
-            (ActuationMode::Force, Some(c)) => Actuation::Force(c.force),
+            (ActuationMode::Force, Some(c)) => Actuation::Planned {
+                force: c.force,
+                k: c.k,
+                theta: c.attitude.theta,
+            },
             (ActuationMode::Force, None) => Actuation::Force(V3::zeros()),
             (ActuationMode::Attitude, Some(c)) => Actuation::Attitude(c.attitude),
             (ActuationMode::Attitude, None) => Actuation::default(),
@@ -244,6 +248,9 @@ impl Simulation {
         let c0 = self.held[0].unwrap_or_default();
         let f_applied = match self.actuation(0) {
             Actuation::Force(f) => f,
+            Actuation::Planned { force, k, theta } => {
+                env.planned_force(&slow, &b0.r, &b0.v, &force, k, theta, self.fluct[0])
+            }
             Actuation::Attitude(a) => {
                 let fr = OrbitalFrame::from_state(b0);
                 fr.to_local(&env.attitude_accel(&slow, &b0.r, &b0.v, &a, self.fluct[0]))

@@ -15,6 +15,8 @@ use std::path::Path;
 
 /// At most this many frames (the frames of the file are thinned evenly, the last kept).
 pub const MAX_FRAMES: usize = 180;
+/// A GIF larger than this is drawn again with half the frames.
+pub const MAX_BYTES: u64 = 3 << 20;
 /// Width of the plotting area of a frame (px); its height follows the image's aspect.
 const PLOT_W: f64 = 560.0;
 /// Frame delay, 1/100 s.
@@ -113,17 +115,36 @@ impl Palette {
     }
 }
 
+/// Writes the animation, with fewer frames if it would be larger than `MAX_BYTES`.
 pub fn draw_gif(
     path: &Path,
     frames: &[(f64, Vec<Pixel>)],
     name: &str,
     spacing_m: Option<f64>,
 ) -> R {
+    let mut max = MAX_FRAMES;
+    loop {
+        draw_gif_frames(path, frames, name, spacing_m, max)?;
+        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        if size <= MAX_BYTES || max <= 20 {
+            return Ok(());
+        }
+        max /= 2;
+    }
+}
+
+fn draw_gif_frames(
+    path: &Path,
+    frames: &[(f64, Vec<Pixel>)],
+    name: &str,
+    spacing_m: Option<f64>,
+    max_frames: usize,
+) -> R {
     let frames: Vec<&(f64, Vec<Pixel>)> = frames.iter().filter(|(_, p)| !p.is_empty()).collect();
     if frames.is_empty() {
         return Err("image_frames.csv: no frames".to_string());
     }
-    let picked = pick_frames(frames.len(), MAX_FRAMES);
+    let picked = pick_frames(frames.len(), max_frames);
     // One view for the whole animation: every desired pixel of the frames shown.
     let view_px: Vec<Pixel> = picked
         .iter()

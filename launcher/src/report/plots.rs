@@ -110,16 +110,22 @@ fn fmt_tick(v: f64, span: f64) -> String {
     if a >= 1e6 || (span > 0.0 && span < 1e-4) {
         return format!("{v:.2e}");
     }
+    // Enough decimals for ticks down to span/20 apart; trailing zeros dropped.
     let dec = if span > 0.0 && span.is_finite() {
-        (-(span / 8.0).log10()).ceil().clamp(0.0, 6.0) as usize
+        (-(span / 20.0).log10()).ceil().clamp(0.0, 6.0) as usize
     } else {
         2
     };
     let s = format!("{v:.dec$}");
-    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
-        s[1..].to_string()
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
     } else {
-        s
+        &s
+    };
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
     }
 }
 
@@ -377,7 +383,7 @@ const DECIMATE_BUCKETS: usize = 2400;
 /// Keeps the first, lowest, highest and last point of each time bucket (in their order),
 /// so a long line keeps its envelope while the PNG and especially the SVG stay small.
 pub fn decimate(seg: Vec<(f64, f64)>, bucket: f64) -> Vec<(f64, f64)> {
-    if seg.len() <= DECIMATE_ABOVE || !(bucket > 0.0) {
+    if seg.len() <= DECIMATE_ABOVE || bucket.is_nan() || bucket <= 0.0 {
         return seg;
     }
     let mut out = Vec::with_capacity(4 * DECIMATE_BUCKETS + 4);
@@ -734,7 +740,7 @@ pub fn header<DB: DrawingBackend>(
 // ---------------------------------------------------------------------------
 // The plots
 
-/// 2. Error of satellite 2 relative to satellite 1.
+/// Plot 2: Error of satellite 2 relative to satellite 1.
 pub fn pair_error<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> R {
     let area = header(
         root,
@@ -800,8 +806,8 @@ fn max_abs<'a>(v: impl IntoIterator<Item = &'a Vec<f64>>) -> f64 {
         .fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
-/// 3. Commanded (−u) vs wanted-after-mapping (fw) vs applied (fa) of satellite 1: left
-/// column all on one scale, right column the force after mapping on its own scale.
+/// Plot 3: Control of satellite 1: commanded −u, wanted after mapping fw and applied fa. The
+/// left column has all on one scale, the right one the force after mapping on its own.
 pub fn control<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> R {
     let area = header(
         root,
@@ -851,7 +857,7 @@ pub fn control<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> 
     Ok(())
 }
 
-/// 4. Altitude (mean, min–max band) and density at satellite 1.
+/// Plot 4: Altitude (mean, min–max band) and density at satellite 1.
 pub fn altitude_density<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> R {
     let area = header(
         root,
@@ -893,7 +899,7 @@ pub fn altitude_density<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: 
     draw_panel(&panels[1], ctx, &rho)
 }
 
-/// 5. Fraction of pixels in place, and RMS/median errors.
+/// Plot 5: Fraction of pixels in place, and RMS/median errors.
 pub fn in_place<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> R {
     let area = header(
         root,
@@ -1159,7 +1165,7 @@ pub fn draw_image_chart<DB: DrawingBackend>(
     Ok(act_out.len())
 }
 
-/// 1. The final image as seen from the ground.
+/// Plot 1: The final image as seen from the ground.
 pub fn image_final<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> R {
     let mut sub = Vec::new();
     let st = ctx.steps;

@@ -1,0 +1,203 @@
+//! The agent process of the processes mode (binary `skywriter-agent`): one
+//! [`Controller`] answering the world's estimates over iceoryx2 (see [`msgs::ipc`]).
+//!
+//! The agent blocks in a WaitSet on the estimates listener (no busy polling: an idle
+//! agent sits in `epoll_wait`), drains the estimates subscriber after every wake-up and
+//! before every wait, answers each new step that carries an estimate for it, and
+//! exits on the world's end event, on SIGTERM/SIGINT, or — checked on every idle
+//! timeout of [`AGENT_IDLE_CHECK`] — when the world process is gone.
+
+use crate::Controller;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_END, EV_HELLO};
+use msgs::Scenario;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Options of `skywriter-agent`.
+#[derive(Clone, Debug)]
+pub struct AgentArgs {
+    /// The satellite this agent controls (index into the scenario's pixels).
+    pub sat: usize,
+    /// The run id (service-name and file prefix).
+    pub run_id: String,
+    /// The resolved scenario (written by the launcher).
+    pub scenario: PathBuf,
+    /// The world's pid, if known: a cheap liveness check (else iceoryx2's node state).
+    pub world_pid: Option<u32>,
+    /// Test hook: exit with status 3 on receiving this step.
+    pub exit_at_step: Option<u64>,
+}
+
+/// How an agent ended (all normal ends; errors are `Err`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgentEnd {
+    /// The world announced the end of the run.
+    WorldFinished,
+    /// The world process disappeared.
+    WorldGone,
+    /// SIGTERM or SIGINT.
+    Terminated,
+    /// The `exit_at_step` test hook fired.
+    TestExit,
+}
+
+/// Is process `pid` alive (exists and is no zombie)?
+fn pid_alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => {
+            // "pid (comm) S ...": the state follows the last ')'.
+            let st = s.rsplit(')').next().and_then(|t| t.trim_start().chars().next());
+            !matches!(st, Some('Z') | Some('X') | None)
+        }
+        Err(_) => false,
+    }
+}
+
+/// The world's state as seen through the estimates publisher: None when there is no
+/// publisher, else whether its node is alive.
+fn world_alive(est: &ipc::EstimatesService, cfg: &Config, pid: Option<u32>) -> Option<bool> {
+    if let Some(pid) = pid {
+        return Some(pid_alive(pid));
+    }
+    let mut ids = Vec::new();
+    est.dynamic_config().list_publishers(|d| {
+        ids.push(d.node_id);
+        CallbackProgression::Continue
+    });
+    if ids.is_empty() {
+        return None;
+    }
+    Some(ids.into_iter().any(|id| {
+        !matches!(
+            Node::<ipc::Ipc>::state_of(cfg, id),
+            Ok(Some(NodeState::Dead(_))) | Ok(None)
+        )
+    }))
+}
+
+/// Runs one agent until the run ends.
+pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
+    ipc::quiet_logs();
+    let s = Scenario::from_file(&a.scenario, &[]).map_err(|e| e.to_string())?;
+    let pixels = s.pixels().map_err(|e| e.to_string())?;
+    let n = pixels.len();
+    if a.sat >= n {
+        return Err(format!(
+            "--sat {}: the scenario has {n} satellites (0..{})",
+            a.sat,
+            n.saturating_sub(1)
+        ));
+    }
+    let sat = a.sat;
+    let mut ctrl = Controller::from_scenario(&s, sat, pixels);
+    let run = RunId::new(&a.run_id)?;
+    let cfg = ipc::config(&run, n)?;
+    let name = ipc::agent_name(sat);
+    let node = ipc::node(&name, &cfg)?;
+    let est = ipc::estimates_service(&node, &run, n)?;
+    let est_ev = ipc::event_service(&node, &run, "estimates", n)?;
+    let cmd = ipc::commands_service(&node, &run, n)?;
+    let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
+    let listener = ipc::listener(&est_ev, &name)?;
+    let sub = ipc::estimates_subscriber(&est, &name)?;
+    let publ = ipc::commands_publisher(&cmd, &name)?;
+    let notifier = ipc::notifier(&cmd_ev, &name)?;
+    // All four ports exist: wake the world's start-up gate.
+    notifier
+        .notify_with_custom_event_id(EventId::new(EV_HELLO))
+        .map_err(|e| format!("hello: {e:?}"))?;
+    let ws = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+        .create::<ipc::Ipc>()
+        .map_err(|e| format!("waitset: {e:?}"))?;
+    let guard = ws
+        .attach_notification(&listener)
+        .map_err(|e| format!("waitset attach: {e:?}"))?;
+
+    let t0 = Instant::now();
+    let mut last_step: Option<u64> = None;
+    let mut seen_world = false;
+    loop {
+        // Drain before blocking: a sample may have arrived with its wake-up consumed.
+        while let Some(smp) = sub.receive().map_err(|e| format!("receive estimate: {e:?}"))? {
+            let t_recv = ipc::monotonic_ns();
+            let h = *smp.user_header();
+            if h.version != ipc::PROTOCOL_VERSION || h.n as usize != n {
+                return Err(format!(
+                    "estimate of step {}: protocol {} for {} satellites, this agent speaks {} for {n}",
+                    h.step,
+                    h.version,
+                    h.n,
+                    ipc::PROTOCOL_VERSION
+                ));
+            }
+            seen_world = true;
+            if last_step.is_some_and(|l| h.step <= l) {
+                continue;
+            }
+            last_step = Some(h.step);
+            let rows = smp.payload();
+            let est_i = rows
+                .get(sat * n..(sat + 1) * n)
+                .and_then(|row| ipc::decode_row(&h, row));
+            drop(smp);
+            if a.exit_at_step == Some(h.step) {
+                return Ok(AgentEnd::TestExit);
+            }
+            let Some(e) = est_i else { continue };
+            let c = ctrl.command(&e);
+            let mut m = CommandMsg::from_command(&c);
+            m.t_world_send_ns = h.t_send_ns;
+            m.t_agent_recv_ns = t_recv;
+            m.t_agent_send_ns = ipc::monotonic_ns();
+            publ.send_copy(m)
+                .map_err(|e| format!("step {}: send command: {e:?}", h.step))?;
+            notifier
+                .notify()
+                .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
+        }
+        let mut woke = false;
+        let mut end = false;
+        let r = ws
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&guard) {
+                        woke = true;
+                        let _ = listener.try_wait(|ev| {
+                            if ev.id.as_value() == EV_END {
+                                end = true;
+                            }
+                        });
+                    }
+                    CallbackProgression::Continue
+                },
+                AGENT_IDLE_CHECK,
+            )
+            .map_err(|e| format!("wait: {e:?}"))?;
+        match r {
+            WaitSetRunResult::TerminationRequest => return Ok(AgentEnd::Terminated),
+            // SIGCONT after SIGSTOP and other signals: keep going.
+            WaitSetRunResult::Interrupt => continue,
+            _ => {}
+        }
+        if end {
+            return Ok(AgentEnd::WorldFinished);
+        }
+        if !woke {
+            match world_alive(&est, &cfg, a.world_pid) {
+                Some(true) => seen_world = true,
+                Some(false) => return Ok(AgentEnd::WorldGone),
+                None if seen_world => return Ok(AgentEnd::WorldGone),
+                None if t0.elapsed() > AGENT_START_TIMEOUT => {
+                    return Err(format!(
+                        "no world appeared within {} s",
+                        AGENT_START_TIMEOUT.as_secs()
+                    ))
+                }
+                None => {}
+            }
+        }
+    }
+}

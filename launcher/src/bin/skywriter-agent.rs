@@ -1,0 +1,54 @@
+//! `skywriter-agent`: one satellite's process in `skywriter run` (processes mode).
+//! Started by the launcher; see `agent::client`.
+
+use agent::client::{AgentArgs, AgentEnd};
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// One satellite's controller process of a Skywriter run (started by `skywriter run`).
+#[derive(Parser)]
+#[command(name = "skywriter-agent", version)]
+struct Args {
+    /// The satellite (0-based index into the scenario's pixels).
+    #[arg(long)]
+    sat: usize,
+    /// Run id (service-name and file prefix, starts with "skyw").
+    #[arg(long)]
+    run_id: String,
+    /// The resolved scenario file.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// The world's pid (liveness check; optional).
+    #[arg(long)]
+    world_pid: Option<u32>,
+    /// Test hook: exit with status 3 on receiving this step.
+    #[arg(long, hide = true)]
+    exit_at_step: Option<u64>,
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    let sat = a.sat;
+    match agent::client::run(&AgentArgs {
+        sat,
+        run_id: a.run_id,
+        scenario: a.scenario,
+        world_pid: a.world_pid,
+        exit_at_step: a.exit_at_step,
+    }) {
+        Ok(AgentEnd::WorldFinished) | Ok(AgentEnd::Terminated) => ExitCode::SUCCESS,
+        Ok(AgentEnd::WorldGone) => {
+            eprintln!("skywriter-agent {sat}: the world is gone; exiting");
+            ExitCode::SUCCESS
+        }
+        Ok(AgentEnd::TestExit) => {
+            eprintln!("skywriter-agent {sat}: test exit");
+            ExitCode::from(3)
+        }
+        Err(e) => {
+            eprintln!("skywriter-agent {sat}: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

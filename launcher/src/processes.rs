@@ -1,0 +1,497 @@
+//! `skywriter run` without `--in-process`: the world and N agents as child processes
+//! over iceoryx2 (issue #4; protocol in `msgs::ipc`, world in `world::server`, agent
+//! in `agent::client`).
+//!
+//! Lifecycle: the launcher writes the resolved scenario into the run directory, starts
+//! `skywriter-world` and `skywriter-agent --sat K` for every K (each with
+//! `PR_SET_PDEATHSIG = SIGKILL`, so a killed launcher leaves no child), forwards the
+//! world's progress, and waits. The run fails with the name and exit status of the
+//! first child that ends early or badly; SIGINT/SIGTERM end the run. Every child is
+//! then ended (SIGTERM, then SIGKILL after a grace period) and reaped, and the run's
+//! iceoryx2 files (prefix `<run id>_`) are removed, as are those of earlier runs whose
+//! launcher is dead.
+
+use crate::run::Progress;
+use msgs::ipc::RunId;
+use msgs::Scenario;
+use serde_json::Value;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::process::{Child, Command};
+use tokio::task::JoinSet;
+
+/// Where iceoryx2 keeps its files (besides /dev/shm).
+pub const IOX_ROOT: &str = "/tmp/iceoryx2";
+/// Shared-memory directory.
+pub const SHM_ROOT: &str = "/dev/shm";
+/// Grace period between SIGTERM and SIGKILL when ending children.
+pub const GRACE: Duration = Duration::from_secs(2);
+
+/// Options of the processes mode (hidden CLI options, for tests).
+#[derive(Clone, Debug, Default)]
+pub struct ProcOptions {
+    /// Use this run id instead of a fresh one (must start with `skyw-<pid>-`).
+    pub run_id: Option<String>,
+    /// Test hook: agent K exits with status 3 at step S.
+    pub agent_exit: Option<(usize, u64)>,
+    /// Seconds the world waits for all agents to connect (default 30 + N/10).
+    pub startup_timeout_s: Option<f64>,
+}
+
+/// What a processes run returns to `run`.
+pub struct ProcResult {
+    /// summary.json as written by the world (wall_s replaced by the launcher's).
+    pub summary: Value,
+    /// The run id used.
+    pub run_id: RunId,
+}
+
+/// Finds a sibling executable: next to the current executable (or its parent, for
+/// test binaries in target/<profile>/deps), else on PATH.
+pub fn find_exe(name: &str) -> Result<PathBuf, String> {
+    if let Ok(me) = std::env::current_exe() {
+        for dir in me.ancestors().skip(1).take(2) {
+            let p = dir.join(name);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    if let Some(path) = std::env::var_os("PATH") {
+        for dir in std::env::split_paths(&path) {
+            let p = dir.join(name);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    Err(format!(
+        "cannot find {name}: it is neither next to {} nor on PATH (build it: cargo build --release -p launcher)",
+        std::env::current_exe()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|_| "this executable".into())
+    ))
+}
+
+/// Is process `pid` alive (exists and is no zombie)?
+pub fn pid_alive(pid: u32) -> bool {
+    match fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => {
+            let st = s
+                .rsplit(')')
+                .next()
+                .and_then(|t| t.trim_start().chars().next());
+            !matches!(st, Some('Z') | Some('X') | None)
+        }
+        Err(_) => false,
+    }
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(rd) = fs::read_dir(dir) else { return };
+    for e in rd.flatten() {
+        let p = e.path();
+        match e.file_type() {
+            Ok(t) if t.is_dir() => {
+                walk(&p, out);
+                out.push(p);
+            }
+            Ok(_) => out.push(p),
+            Err(_) => {}
+        }
+    }
+}
+
+/// Every file and directory of the project's iceoryx2 runs (names starting with
+/// `skyw`) under /dev/shm and /tmp/iceoryx2, with the run id each belongs to.
+pub fn project_files() -> Vec<(PathBuf, String)> {
+    let mut all = Vec::new();
+    walk(Path::new(SHM_ROOT), &mut all);
+    walk(Path::new(IOX_ROOT), &mut all);
+    all.into_iter()
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?.to_string();
+            if !name.starts_with(msgs::ipc::FILE_PREFIX_ROOT) {
+                return None;
+            }
+            let id = name.split('_').next()?.to_string();
+            Some((p, id))
+        })
+        .collect()
+}
+
+/// The files of run `id` (see [`project_files`]).
+pub fn run_files(id: &str) -> Vec<PathBuf> {
+    project_files()
+        .into_iter()
+        .filter(|(_, r)| r == id)
+        .map(|(p, _)| p)
+        .collect()
+}
+
+fn remove(paths: &[PathBuf]) -> usize {
+    let mut n = 0;
+    for p in paths {
+        let ok = if p.is_dir() {
+            fs::remove_dir_all(p).is_ok()
+        } else {
+            fs::remove_file(p).is_ok()
+        };
+        n += ok as usize;
+    }
+    n
+}
+
+/// Removes run `id`'s iceoryx2 files. Call only when none of its processes is alive.
+pub fn remove_run_files(id: &str) -> usize {
+    remove(&run_files(id))
+}
+
+/// Removes the files of earlier runs whose launcher (pid in the run id) is dead — what
+/// a SIGKILLed launcher leaves behind (its children die with it by PDEATHSIG).
+pub fn sweep_stale() -> usize {
+    let stale: Vec<PathBuf> = project_files()
+        .into_iter()
+        .filter(|(_, id)| {
+            RunId::new(id)
+                .ok()
+                .and_then(|r| r.launcher_pid())
+                .is_some_and(|pid| !pid_alive(pid))
+        })
+        .map(|(p, _)| p)
+        .collect();
+    remove(&stale)
+}
+
+fn describe(st: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    if let Some(c) = st.code() {
+        format!("exit status {c}")
+    } else if let Some(s) = st.signal() {
+        format!("signal {s}")
+    } else {
+        st.to_string()
+    }
+}
+
+fn tail(path: &Path, lines: usize) -> String {
+    let t = fs::read_to_string(path).unwrap_or_default();
+    let v: Vec<&str> = t.lines().collect();
+    let from = v.len().saturating_sub(lines);
+    v[from..].join("\n")
+}
+
+fn spawn(cmd: &mut Command, what: &str) -> Result<Child, String> {
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong);
+            // The launcher may have died between fork and prctl.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    cmd.kill_on_drop(true)
+        .spawn()
+        .map_err(|e| format!("cannot start {what}: {e}"))
+}
+
+fn signal(pid: Option<u32>, sig: libc::c_int) {
+    if let Some(pid) = pid {
+        // SAFETY: plain kill(2) on a child we have not reaped yet.
+        unsafe {
+            libc::kill(pid as libc::pid_t, sig);
+        }
+    }
+}
+
+/// Who ended and how.
+enum Event {
+    World(std::io::Result<ExitStatus>),
+    Agent(usize, std::io::Result<ExitStatus>),
+    Signal(&'static str),
+}
+
+/// Runs the scenario as processes; writes `dir` (which must exist and be empty).
+pub fn run(
+    s: &Scenario,
+    dir: &Path,
+    p: &mut Progress,
+    opts: &ProcOptions,
+) -> Result<ProcResult, String> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| format!("tokio runtime: {e}"))?;
+    // The children's PDEATHSIG is tied to the thread that forks them: the main thread
+    // (current-thread runtime), which lives as long as the launcher.
+    rt.block_on(run_async(s, dir, p, opts))
+}
+
+async fn run_async(
+    s: &Scenario,
+    dir: &Path,
+    p: &mut Progress,
+    opts: &ProcOptions,
+) -> Result<ProcResult, String> {
+    let t0 = Instant::now();
+    let n = s.satellites().map_err(|e| e.to_string())?;
+    let run_id = match &opts.run_id {
+        Some(r) => RunId::new(r)?,
+        None => RunId::fresh(),
+    };
+    let swept = sweep_stale();
+    if swept > 0 {
+        p.line(&format!(
+            "removed {swept} stale iceoryx2 files of earlier runs"
+        ));
+    }
+    let world_exe = find_exe("skywriter-world")?;
+    let agent_exe = find_exe("skywriter-agent")?;
+    // The resolved scenario, read back by every child; check that it round-trips.
+    let scen_path = dir.join("scenario.toml");
+    fs::write(&scen_path, s.to_toml()).map_err(|e| format!("{}: {e}", scen_path.display()))?;
+    let back = Scenario::from_file(&scen_path, &[]).map_err(|e| e.to_string())?;
+    if &back != s {
+        return Err(format!(
+            "{}: the resolved scenario does not read back identically (a serialization bug)",
+            scen_path.display()
+        ));
+    }
+    let world_log = dir.join("world.log");
+    let agents_log = dir.join("agents.log");
+    let wl = fs::File::create(&world_log).map_err(|e| format!("{}: {e}", world_log.display()))?;
+    let al = fs::File::create(&agents_log).map_err(|e| format!("{}: {e}", agents_log.display()))?;
+    let startup_timeout = opts
+        .startup_timeout_s
+        .unwrap_or(30.0 + n as f64 / 10.0);
+
+    let mut wcmd = Command::new(&world_exe);
+    wcmd.arg("--run-id")
+        .arg(run_id.as_str())
+        .arg("--scenario")
+        .arg(&scen_path)
+        .arg("--out")
+        .arg(dir)
+        .arg("--startup-timeout-s")
+        .arg(startup_timeout.to_string())
+        .arg("--threads")
+        .arg(crate::run::threads().to_string())
+        .arg("--progress")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(wl);
+    let mut world = spawn(&mut wcmd, "skywriter-world")?;
+    let world_pid = world.id();
+    let mut agent_pids: Vec<Option<u32>> = vec![None; n];
+    let mut set: JoinSet<Event> = JoinSet::new();
+    let stdout = world.stdout.take();
+    set.spawn(async move { Event::World(world.wait().await) });
+
+    let mut failure: Option<String> = None;
+    for (k, slot) in agent_pids.iter_mut().enumerate() {
+        let mut c = Command::new(&agent_exe);
+        c.arg("--sat")
+            .arg(k.to_string())
+            .arg("--run-id")
+            .arg(run_id.as_str())
+            .arg("--scenario")
+            .arg(&scen_path)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(al.try_clone().map_err(|e| format!("agents.log: {e}"))?);
+        if let Some(pid) = world_pid {
+            c.arg("--world-pid").arg(pid.to_string());
+        }
+        if let Some((sat, step)) = opts.agent_exit {
+            if sat == k {
+                c.arg("--exit-at-step").arg(step.to_string());
+            }
+        }
+        match spawn(&mut c, &format!("skywriter-agent --sat {k}")) {
+            Ok(mut child) => {
+                *slot = child.id();
+                set.spawn(async move { Event::Agent(k, child.wait().await) });
+            }
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        }
+    }
+    let spawned_s = t0.elapsed().as_secs_f64();
+
+    let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())
+        .map_err(|e| format!("SIGINT handler: {e}"))?;
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .map_err(|e| format!("SIGTERM handler: {e}"))?;
+    let mut lines = stdout.map(|o| BufReader::new(o).lines());
+    let mut world_done = false;
+    let mut world_ok = false;
+    let mut agents_left = agent_pids.iter().filter(|x| x.is_some()).count();
+    let mut ready_s: Option<f64> = None;
+    let mut end_deadline: Option<tokio::time::Instant> = None;
+
+    // Main wait: until the world has ended and the agents followed (or a failure).
+    while failure.is_none() && (!world_done || agents_left > 0) {
+        let ev = tokio::select! {
+            line = async {
+                match lines.as_mut() {
+                    Some(l) => l.next_line().await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                match line {
+                    Ok(Some(l)) => {
+                        let f: Vec<&str> = l.split_whitespace().collect();
+                        match f.as_slice() {
+                            ["progress", d, t, frac] => {
+                                if let (Ok(d), Ok(t), Ok(frac)) = (d.parse(), t.parse(), frac.parse()) {
+                                    p.update(d, t, frac);
+                                }
+                            }
+                            ["ready", secs] => {
+                                ready_s = secs.parse().ok();
+                                p.line(&format!(
+                                    "{n} agents connected ({:.2} s after the launch)",
+                                    t0.elapsed().as_secs_f64()
+                                ));
+                            }
+                            _ => {}
+                        }
+                    }
+                    _ => lines = None,
+                }
+                continue;
+            }
+            j = set.join_next() => match j {
+                Some(Ok(ev)) => ev,
+                Some(Err(e)) => { failure = Some(format!("internal: {e}")); break; }
+                None => break,
+            },
+            _ = sigint.recv() => Event::Signal("SIGINT"),
+            _ = sigterm.recv() => Event::Signal("SIGTERM"),
+            _ = async {
+                match end_deadline {
+                    Some(d) => tokio::time::sleep_until(d).await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                // The world finished but some agents did not follow: end them.
+                break;
+            }
+        };
+        match ev {
+            Event::World(st) => {
+                world_done = true;
+                match st {
+                    Ok(st) if st.success() => {
+                        world_ok = true;
+                        end_deadline = Some(tokio::time::Instant::now() + GRACE);
+                    }
+                    Ok(st) => {
+                        failure = Some(format!(
+                            "skywriter-world failed ({}); last lines of {}:\n{}",
+                            describe(&st),
+                            world_log.display(),
+                            tail(&world_log, 8)
+                        ))
+                    }
+                    Err(e) => failure = Some(format!("skywriter-world: cannot wait: {e}")),
+                }
+            }
+            Event::Agent(k, st) => {
+                agent_pids[k] = None;
+                agents_left -= 1;
+                // An agent ends normally (status 0) on the world's end event, which
+                // can overtake the world's own exit; anything else during the run is a
+                // failure.
+                let normal = matches!(&st, Ok(s) if s.success());
+                if !world_done && !normal {
+                    let how = match st {
+                        Ok(st) => describe(&st),
+                        Err(e) => format!("cannot wait: {e}"),
+                    };
+                    let lines: Vec<String> = fs::read_to_string(&agents_log)
+                        .unwrap_or_default()
+                        .lines()
+                        .filter(|l| l.starts_with(&format!("skywriter-agent {k}:")))
+                        .map(|l| l.to_string())
+                        .collect();
+                    failure = Some(format!(
+                        "skywriter-agent --sat {k} ended during the run ({how}){}",
+                        if lines.is_empty() {
+                            String::new()
+                        } else {
+                            format!(": {}", lines.join("; "))
+                        }
+                    ));
+                }
+            }
+            Event::Signal(name) => failure = Some(format!("interrupted by {name}")),
+        }
+    }
+
+    // End every child that is still running: SIGTERM, then SIGKILL; reap all.
+    if !world_done {
+        signal(world_pid, libc::SIGTERM);
+    }
+    for pid in &agent_pids {
+        signal(*pid, libc::SIGTERM);
+    }
+    let kill_at = tokio::time::Instant::now() + GRACE;
+    let mut killed = false;
+    loop {
+        let j = tokio::select! {
+            j = set.join_next() => j,
+            _ = tokio::time::sleep_until(kill_at), if !killed => {
+                killed = true;
+                if !world_done {
+                    signal(world_pid, libc::SIGKILL);
+                }
+                for pid in &agent_pids {
+                    signal(*pid, libc::SIGKILL);
+                }
+                continue;
+            }
+        };
+        match j {
+            Some(Ok(Event::World(_))) => world_done = true,
+            Some(Ok(Event::Agent(k, _))) => agent_pids[k] = None,
+            Some(_) => {}
+            None => break,
+        }
+    }
+    let removed = remove_run_files(run_id.as_str());
+    let wall = t0.elapsed().as_secs_f64();
+    if let Some(f) = failure {
+        return Err(f);
+    }
+    if !world_ok {
+        return Err("skywriter-world did not finish".into());
+    }
+    let sp = dir.join("summary.json");
+    let text = fs::read_to_string(&sp).map_err(|e| format!("{}: {e}", sp.display()))?;
+    let mut summary: Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", sp.display()))?;
+    if let Value::Object(o) = &mut summary {
+        if let Some(w) = o.get("wall_s").cloned() {
+            o.insert("world_wall_s".into(), w);
+        }
+        o.insert("wall_s".into(), serde_json::json!(wall));
+        o.insert("spawn_s".into(), serde_json::json!(spawned_s));
+        if let Some(r) = ready_s {
+            o.insert("world_ready_s".into(), serde_json::json!(r));
+        }
+    }
+    let pretty = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    fs::write(&sp, pretty + "\n").map_err(|e| format!("{}: {e}", sp.display()))?;
+    let _ = removed;
+    Ok(ProcResult { summary, run_id })
+}

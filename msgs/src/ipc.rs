@@ -1,0 +1,632 @@
+//! The processes mode's contract over iceoryx2 (issue #4): wire payloads, service
+//! names under a per-run prefix, the one iceoryx2 [`Config`] every process builds, the
+//! service openers with their quality of service (identical in every process, so start
+//! order does not matter), protocol constants, and CLOCK_MONOTONIC time stamps.
+//!
+//! Services (run id `R`, all files of the run start with the file prefix `R_`):
+//!
+//! | service | pattern | payload | writers → readers |
+//! |---|---|---|---|
+//! | `R/estimates` | pub/sub | `[RelState]`, N rows of N entries, header [`StepHeader`] | world → every agent |
+//! | `R/estimates` | event | [`EV_DATA`] / [`EV_END`] | world → every agent |
+//! | `R/commands` | pub/sub | [`CommandMsg`] | every agent → world |
+//! | `R/commands` | event | [`EV_DATA`] / [`EV_HELLO`] | every agent → world |
+//! | `R/truth` | pub/sub | `[TruthState]`, N entries, header [`StepHeader`] | world → observers |
+//! | `R/truth` | event | [`EV_DATA`] / [`EV_END`] | world → observers |
+//!
+//! All estimates of a step travel in one slice sample (one loan, one send, one notify);
+//! agent i reads row i only. The sample is O(N²) (56 B · N²: 188 KB at N = 58, 3.7 MB at
+//! N = 256), so the publisher's preallocation is capped ([`estimate_samples`]) instead
+//! of the worst case (2·(N+8)+1 samples, 1.9 GB at N = 256).
+//!
+//! Conversions to and from the plain types of [`crate::types`] copy every f64 bit for
+//! bit, so the processes mode computes exactly what `--in-process` computes.
+
+use crate::types::{Command, Estimate, Peer};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use model::aero::Attitude;
+use model::frames::{Cartesian, Relative};
+use model::V3;
+use std::time::Duration;
+
+/// Version of this wire protocol (in every [`StepHeader`]).
+pub const PROTOCOL_VERSION: u32 = 1;
+/// Event id: new data (an estimate sample, a command, a truth sample).
+pub const EV_DATA: usize = 1;
+/// Event id: an agent has created all its ports (start-up gate).
+pub const EV_HELLO: usize = 2;
+/// Event id: the world has finished; agents and observers exit.
+pub const EV_END: usize = 3;
+/// Largest event id used.
+pub const EV_MAX: usize = 7;
+/// How long an agent blocks before it checks whether the world is still alive.
+pub const AGENT_IDLE_CHECK: Duration = Duration::from_millis(500);
+/// How long an agent waits for the world to appear at start-up.
+pub const AGENT_START_TIMEOUT: Duration = Duration::from_secs(60);
+/// Head-room above N in every port and node limit (observers, restarts).
+pub const HEADROOM: usize = 8;
+/// Upper bound of the estimates publisher's data segment, bytes (see [`estimate_samples`]).
+pub const ESTIMATE_SEGMENT_BYTES: usize = 64 << 20;
+
+/// Every iceoryx2 file of the project starts with this (DESIGN §1).
+pub const FILE_PREFIX_ROOT: &str = "skyw";
+
+/// iceoryx2's service type of this project: inter-process, single-threaded ports.
+pub type Ipc = ipc::Service;
+
+/// The header of every estimates and truth sample.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyw::StepHeader")]
+pub struct StepHeader {
+    /// Control step k.
+    pub step: u64,
+    /// Simulated time of the step, s since the epoch.
+    pub t: f64,
+    /// CLOCK_MONOTONIC time the world sent the sample, ns.
+    pub t_send_ns: u64,
+    /// Number of satellites N (rows of an estimates sample, entries of a truth sample).
+    pub n: u32,
+    /// [`PROTOCOL_VERSION`].
+    pub version: u32,
+}
+
+/// Kind of a [`RelState`] entry.
+pub mod kind {
+    /// Unused entry (end of a row).
+    pub const EMPTY: u32 = 0;
+    /// The row's own ECI state estimate (always entry 0 of a row that has an estimate).
+    pub const OWN: u32 = 1;
+    /// Another satellite's relative state in the row owner's orbital frame.
+    pub const PEER: u32 = 2;
+}
+
+/// One entry of an estimates row: either the owner's ECI state (`p` = r, `v` = v) or a
+/// peer's relative state in the owner's orbital frame.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyw::RelState")]
+pub struct RelState {
+    /// The satellite the entry describes.
+    pub sat: u32,
+    /// [`kind`]: EMPTY, OWN or PEER.
+    pub kind: u32,
+    pub p: [f64; 3],
+    pub v: [f64; 3],
+}
+
+/// One satellite's true ECI state (the `truth` service).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyw::TruthState")]
+pub struct TruthState {
+    pub sat: u32,
+    /// 1 once separated from the carrier (the state is valid), else 0.
+    pub separated: u32,
+    pub r: [f64; 3],
+    pub v: [f64; 3],
+}
+
+/// An agent's command for step `step` with the time stamps of its round trip.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyw::CommandMsg")]
+pub struct CommandMsg {
+    pub step: u64,
+    pub sat: u32,
+    /// [`Command::averaged`].
+    pub averaged: u32,
+    pub force: [f64; 3],
+    pub theta: f64,
+    pub phi: f64,
+    pub u: [f64; 3],
+    pub k: f64,
+    /// The estimate's [`StepHeader::t_send_ns`], echoed.
+    pub t_world_send_ns: u64,
+    /// CLOCK_MONOTONIC when the agent received the estimate, ns.
+    pub t_agent_recv_ns: u64,
+    /// CLOCK_MONOTONIC when the agent sent this command, ns.
+    pub t_agent_send_ns: u64,
+}
+
+fn a3(v: &V3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn v3(a: &[f64; 3]) -> V3 {
+    V3::new(a[0], a[1], a[2])
+}
+
+impl CommandMsg {
+    /// The wire form of `c` (time stamps zero; the agent fills them in).
+    pub fn from_command(c: &Command) -> Self {
+        CommandMsg {
+            step: c.step,
+            sat: c.sat as u32,
+            averaged: c.averaged,
+            force: a3(&c.force),
+            theta: c.attitude.theta,
+            phi: c.attitude.phi,
+            u: a3(&c.u),
+            k: c.k,
+            ..Default::default()
+        }
+    }
+
+    /// The plain command (exact).
+    pub fn to_command(&self) -> Command {
+        Command {
+            step: self.step,
+            sat: self.sat as usize,
+            force: v3(&self.force),
+            attitude: Attitude {
+                theta: self.theta,
+                phi: self.phi,
+            },
+            u: v3(&self.u),
+            k: self.k,
+            averaged: self.averaged,
+        }
+    }
+}
+
+/// Writes agent i's estimate (or its absence) into row `row` (length N) of an estimates
+/// sample: entry 0 the own state, then the peers in their order, then EMPTY entries.
+pub fn encode_row(est: Option<&Estimate>, sat: usize, row: &mut [RelState]) {
+    for e in row.iter_mut() {
+        *e = RelState {
+            sat: 0,
+            kind: kind::EMPTY,
+            p: [0.0; 3],
+            v: [0.0; 3],
+        };
+    }
+    let Some(est) = est else {
+        if let Some(e) = row.first_mut() {
+            e.sat = sat as u32;
+        }
+        return;
+    };
+    if row.len() < est.peers.len() + 1 {
+        // Cannot happen for a sample of N rows of N entries; leave the row empty.
+        return;
+    }
+    row[0] = RelState {
+        sat: est.sat as u32,
+        kind: kind::OWN,
+        p: a3(&est.own.r),
+        v: a3(&est.own.v),
+    };
+    for (e, peer) in row[1..].iter_mut().zip(&est.peers) {
+        *e = RelState {
+            sat: peer.sat as u32,
+            kind: kind::PEER,
+            p: a3(&peer.rel.p),
+            v: a3(&peer.rel.v),
+        };
+    }
+}
+
+/// Reads an estimate back from its row (exact); None when the row has none.
+pub fn decode_row(h: &StepHeader, row: &[RelState]) -> Option<Estimate> {
+    let own = row.first()?;
+    if own.kind != kind::OWN {
+        return None;
+    }
+    let peers = row[1..]
+        .iter()
+        .take_while(|e| e.kind == kind::PEER)
+        .map(|e| Peer {
+            sat: e.sat as usize,
+            rel: Relative {
+                p: v3(&e.p),
+                v: v3(&e.v),
+            },
+        })
+        .collect();
+    Some(Estimate {
+        step: h.step,
+        t: h.t,
+        sat: own.sat as usize,
+        own: Cartesian::new(v3(&own.p), v3(&own.v)),
+        peers,
+    })
+}
+
+/// CLOCK_MONOTONIC now, ns (one clock for every process of the host).
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the valid timespec we pass.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// A run's identity: the prefix of its service names and (with `_`) of its files.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RunId(String);
+
+impl RunId {
+    /// Checks a run id: starts with `skyw`, then at most 40 of `[A-Za-z0-9-]`.
+    pub fn new(s: &str) -> Result<RunId, String> {
+        let ok = s.starts_with(FILE_PREFIX_ROOT)
+            && s.len() <= 44
+            && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
+        if ok {
+            Ok(RunId(s.to_string()))
+        } else {
+            Err(format!(
+                "run id {s:?}: must start with {FILE_PREFIX_ROOT:?} and contain only letters, digits and '-' (at most 44)"
+            ))
+        }
+    }
+
+    /// A fresh run id for a launcher: `skyw-<pid>-<random hex>`.
+    pub fn fresh() -> RunId {
+        let pid = std::process::id();
+        let t = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        // splitmix64 of time, pid and the monotonic clock.
+        let mut z = t ^ ((pid as u64) << 32) ^ monotonic_ns().rotate_left(17);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        RunId(format!("skyw-{pid}-{:08x}", z as u32))
+    }
+
+    /// The id as text.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The iceoryx2 file prefix of this run: `<run id>_`.
+    pub fn file_prefix(&self) -> String {
+        format!("{}_", self.0)
+    }
+
+    /// The launcher pid encoded in an id made by [`RunId::fresh`].
+    pub fn launcher_pid(&self) -> Option<u32> {
+        self.0.split('-').nth(1)?.parse().ok()
+    }
+
+    /// `<run id>/<what>`.
+    pub fn service(&self, what: &str) -> Result<ServiceName, String> {
+        let s = format!("{}/{what}", self.0);
+        ServiceName::new(&s).map_err(|e| format!("service name {s:?}: {e:?}"))
+    }
+}
+
+impl std::fmt::Display for RunId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// The iceoryx2 configuration of a run of `n` satellites, built in this one place:
+/// file prefix `<run id>_`, limits ≥ N + [`HEADROOM`], and no automatic dead-node
+/// scans (they make start-up O(N²)); the world cleans up on deadline misses and the
+/// launcher removes the run's files after the run.
+pub fn config(run: &RunId, n: usize) -> Result<Config, String> {
+    let mut c = Config::default();
+    c.global.prefix = FileName::new(run.file_prefix().as_bytes())
+        .map_err(|e| format!("file prefix {}: {e:?}", run.file_prefix()))?;
+    c.global.node.cleanup_dead_nodes_on_creation = false;
+    c.global.node.cleanup_dead_nodes_on_destruction = false;
+    c.global.service.cleanup_dead_nodes_on_open = false;
+    let cap = n + HEADROOM;
+    let ps = &mut c.defaults.publish_subscribe;
+    ps.max_nodes = cap;
+    ps.max_publishers = cap;
+    ps.max_subscribers = cap;
+    let ev = &mut c.defaults.event;
+    ev.max_nodes = cap;
+    ev.max_listeners = cap;
+    ev.max_notifiers = cap;
+    ev.event_id_max_value = EV_MAX;
+    Ok(c)
+}
+
+/// Sets iceoryx2's log level (IOX2_LOG_LEVEL, default Error: its warnings are noise
+/// for 50–250 processes; errors still reach the process's stderr).
+pub fn quiet_logs() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// Creates this process's node `name` for a run.
+pub fn node(name: &str, cfg: &Config) -> Result<Node<Ipc>, String> {
+    let nn = NodeName::new(name).map_err(|e| format!("node name {name:?}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&nn)
+        .config(cfg)
+        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+        .create::<Ipc>()
+        .map_err(|e| format!("iceoryx2 node {name:?}: {e:?}"))
+}
+
+/// Retries an open/create a few times: concurrent start-up of many processes can see
+/// transient states (`ServiceInCorruptedState`, `IsMarkedForDestruction`, `SystemInFlux`).
+fn retry<T, E: std::fmt::Debug>(what: &str, mut f: impl FnMut() -> Result<T, E>) -> Result<T, String> {
+    let mut last = String::new();
+    for i in 0..20 {
+        match f() {
+            Ok(v) => return Ok(v),
+            Err(e) => last = format!("{e:?}"),
+        }
+        std::thread::sleep(Duration::from_millis(10 + 10 * i));
+    }
+    Err(format!("{what}: {last}"))
+}
+
+/// The estimates pub/sub service type.
+pub type EstimatesService = PubSubFactory<Ipc, [RelState], StepHeader>;
+/// The commands pub/sub service type.
+pub type CommandsService = PubSubFactory<Ipc, CommandMsg, ()>;
+/// The truth pub/sub service type.
+pub type TruthService = PubSubFactory<Ipc, [TruthState], StepHeader>;
+/// An event service.
+pub type EventService = EventFactory<Ipc>;
+/// The world's estimates publisher.
+pub type EstimatesPublisher = Publisher<Ipc, [RelState], StepHeader>;
+/// An agent's estimates subscriber.
+pub type EstimatesSubscriber = Subscriber<Ipc, [RelState], StepHeader>;
+/// An agent's commands publisher.
+pub type CommandsPublisher = Publisher<Ipc, CommandMsg, ()>;
+/// The world's commands subscriber.
+pub type CommandsSubscriber = Subscriber<Ipc, CommandMsg, ()>;
+/// The world's truth publisher.
+pub type TruthPublisher = Publisher<Ipc, [TruthState], StepHeader>;
+/// An observer's truth subscriber.
+pub type TruthSubscriber = Subscriber<Ipc, [TruthState], StepHeader>;
+/// A listener of this project.
+pub type IpcListener = Listener<Ipc>;
+/// A notifier of this project.
+pub type IpcNotifier = Notifier<Ipc>;
+
+/// Opens (or creates) `R/estimates` (pub/sub) for `n` satellites.
+pub fn estimates_service(node: &Node<Ipc>, run: &RunId, n: usize) -> Result<EstimatesService, String> {
+    let name = run.service("estimates")?;
+    retry("open service estimates", || {
+        node.service_builder(&name)
+            .publish_subscribe::<[RelState]>()
+            .user_header::<StepHeader>()
+            .max_publishers(2)
+            .max_subscribers(n + HEADROOM)
+            .max_nodes(n + HEADROOM)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(1)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
+}
+
+/// Samples preallocated for the estimates publisher: the worst case, capped so that
+/// the data segment stays under [`ESTIMATE_SEGMENT_BYTES`] (at least 8; in lockstep
+/// at most ~2 are in use, plus ≤ 2 per stopped agent).
+pub fn estimate_samples(n: usize, worst: usize) -> usize {
+    let bytes = (n * n).max(1) * std::mem::size_of::<RelState>();
+    worst.min((ESTIMATE_SEGMENT_BYTES / bytes).max(8))
+}
+
+/// The world's estimates publisher (slices of exactly N·N entries).
+pub fn estimates_publisher(s: &EstimatesService, n: usize) -> Result<EstimatesPublisher, String> {
+    s.publisher_builder()
+        .initial_max_slice_len((n * n).max(1))
+        .allocation_strategy(AllocationStrategy::Static)
+        .max_loaned_samples(1)
+        .override_sample_preallocation(move |worst| estimate_samples(n, worst))
+        .create()
+        .map_err(|e| format!("estimates publisher: {e:?}"))
+}
+
+/// An agent's estimates subscriber (buffer 1: only the newest step matters).
+pub fn estimates_subscriber(s: &EstimatesService, port: &str) -> Result<EstimatesSubscriber, String> {
+    let pn = port_name(port)?;
+    s.subscriber_builder()
+        .buffer_size(1)
+        .name(&pn)
+        .create()
+        .map_err(|e| format!("estimates subscriber: {e:?}"))
+}
+
+/// Opens (or creates) `R/commands` (pub/sub).
+pub fn commands_service(node: &Node<Ipc>, run: &RunId, n: usize) -> Result<CommandsService, String> {
+    let name = run.service("commands")?;
+    retry("open service commands", || {
+        node.service_builder(&name)
+            .publish_subscribe::<CommandMsg>()
+            .max_publishers(n + HEADROOM)
+            .max_subscribers(4)
+            .max_nodes(n + HEADROOM)
+            .subscriber_max_buffer_size(2)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
+}
+
+/// An agent's commands publisher, named `port` (`agent-K`).
+pub fn commands_publisher(s: &CommandsService, port: &str) -> Result<CommandsPublisher, String> {
+    let pn = port_name(port)?;
+    s.publisher_builder()
+        .max_loaned_samples(1)
+        .name(&pn)
+        .create()
+        .map_err(|e| format!("commands publisher: {e:?}"))
+}
+
+/// The world's commands subscriber.
+pub fn commands_subscriber(s: &CommandsService) -> Result<CommandsSubscriber, String> {
+    s.subscriber_builder()
+        .buffer_size(2)
+        .create()
+        .map_err(|e| format!("commands subscriber: {e:?}"))
+}
+
+/// Opens (or creates) `R/truth` (pub/sub) for observers.
+pub fn truth_service(node: &Node<Ipc>, run: &RunId, n: usize) -> Result<TruthService, String> {
+    let name = run.service("truth")?;
+    let _ = n;
+    retry("open service truth", || {
+        node.service_builder(&name)
+            .publish_subscribe::<[TruthState]>()
+            .user_header::<StepHeader>()
+            .max_publishers(2)
+            .max_subscribers(HEADROOM)
+            .max_nodes(2 * HEADROOM)
+            .subscriber_max_buffer_size(2)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
+}
+
+/// The world's truth publisher.
+pub fn truth_publisher(s: &TruthService, n: usize) -> Result<TruthPublisher, String> {
+    s.publisher_builder()
+        .initial_max_slice_len(n.max(1))
+        .allocation_strategy(AllocationStrategy::Static)
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| format!("truth publisher: {e:?}"))
+}
+
+/// An observer's truth subscriber.
+pub fn truth_subscriber(s: &TruthService) -> Result<TruthSubscriber, String> {
+    s.subscriber_builder()
+        .buffer_size(2)
+        .create()
+        .map_err(|e| format!("truth subscriber: {e:?}"))
+}
+
+/// Opens (or creates) the event service `R/<what>` (`estimates`, `commands`, `truth`).
+pub fn event_service(node: &Node<Ipc>, run: &RunId, what: &str, n: usize) -> Result<EventService, String> {
+    let name = run.service(what)?;
+    let cap = if what == "truth" { 2 * HEADROOM } else { n + HEADROOM };
+    retry(&format!("open event service {what}"), || {
+        node.service_builder(&name)
+            .event()
+            .max_listeners(cap)
+            .max_notifiers(cap)
+            .max_nodes(cap)
+            .event_id_max_value(EV_MAX)
+            .open_or_create()
+    })
+}
+
+/// A notifier (default event [`EV_DATA`]) named `port`.
+pub fn notifier(s: &EventService, port: &str) -> Result<Notifier<Ipc>, String> {
+    let pn = port_name(port)?;
+    s.notifier_builder()
+        .default_event_id(EventId::new(EV_DATA))
+        .name(&pn)
+        .create()
+        .map_err(|e| format!("notifier {port}: {e:?}"))
+}
+
+/// A listener named `port`.
+pub fn listener(s: &EventService, port: &str) -> Result<Listener<Ipc>, String> {
+    let pn = port_name(port)?;
+    s.listener_builder()
+        .name(&pn)
+        .create()
+        .map_err(|e| format!("listener {port}: {e:?}"))
+}
+
+fn port_name(s: &str) -> Result<PortName, String> {
+    PortName::new(s).map_err(|e| format!("port name {s:?}: {e:?}"))
+}
+
+/// The port and node name of agent `k`.
+pub fn agent_name(k: usize) -> String {
+    format!("agent-{k}")
+}
+
+/// The satellite index of a port named by [`agent_name`].
+pub fn agent_index(port: &str) -> Option<usize> {
+    port.strip_prefix("agent-")?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_bit_for_bit() {
+        let est = Estimate {
+            step: 7,
+            t: 420.0,
+            sat: 2,
+            own: Cartesian::new(V3::new(1.0e6, -0.1, f64::MIN_POSITIVE), V3::new(7.7e3, 1e-300, -0.0)),
+            peers: vec![
+                Peer {
+                    sat: 0,
+                    rel: Relative {
+                        p: V3::new(0.1 + 0.2, 3.0, -4.0),
+                        v: V3::new(1.0 / 3.0, 5.0, 6.0),
+                    },
+                },
+                Peer {
+                    sat: 3,
+                    rel: Relative {
+                        p: V3::new(1.0, 2.0, 3.0),
+                        v: V3::new(4.0, 5.0, 6.0),
+                    },
+                },
+            ],
+        };
+        let h = StepHeader {
+            step: 7,
+            t: 420.0,
+            ..Default::default()
+        };
+        let mut row = vec![RelState::default(); 4];
+        encode_row(Some(&est), 2, &mut row);
+        let back = decode_row(&h, &row).unwrap();
+        assert_eq!(back, est);
+        assert_eq!(back.own.v.z.to_bits(), (-0.0f64).to_bits());
+        encode_row(None, 1, &mut row);
+        assert!(decode_row(&h, &row).is_none());
+    }
+
+    #[test]
+    fn commands_round_trip() {
+        let c = Command {
+            step: 3,
+            sat: 5,
+            force: V3::new(1e-7, -2e-9, 0.1 + 0.2),
+            attitude: Attitude {
+                theta: 0.907,
+                phi: -1.0,
+            },
+            u: V3::new(1.0, 2.0, 3.0),
+            k: 1.19e-5,
+            averaged: 57,
+        };
+        assert_eq!(CommandMsg::from_command(&c).to_command(), c);
+    }
+
+    #[test]
+    fn run_ids() {
+        let r = RunId::fresh();
+        assert!(r.as_str().starts_with("skyw-"));
+        assert_eq!(r.launcher_pid(), Some(std::process::id()));
+        assert_eq!(RunId::new(r.as_str()).unwrap(), r);
+        assert!(RunId::new("x-1").is_err());
+        assert!(RunId::new("skyw/../x").is_err());
+        assert!(config(&r, 300).is_ok());
+        assert_eq!(agent_index(&agent_name(17)), Some(17));
+    }
+}

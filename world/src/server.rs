@@ -1,0 +1,550 @@
+//! The world process of the processes mode (binary `skywriter-world`): the same
+//! [`Simulation`] as `--in-process`, driven in lockstep over iceoryx2 (see
+//! [`msgs::ipc`] for the services).
+//!
+//! Per step k: compute every agent's estimate, write them into one slice sample (row i
+//! for agent i), send it, notify [`EV_DATA`]; then gather commands — drain the
+//! subscriber, stop when every expected agent (it got an estimate and is alive) has
+//! answered, otherwise block on the commands listener until the wall-clock deadline
+//! `sim.deadline_ms`. Commands for other steps are ignored. On a miss the world runs
+//! iceoryx2's dead-node cleanup and drops dead agents from the expected set (one
+//! missed deadline per killed agent); an agent that answers again is expected again.
+//! Then it applies, records, publishes the truth and integrates. Step 0 waits until
+//! all N agents have every port connected (notifications sent before a listener
+//! exists are lost). At the end it notifies [`EV_END`] and writes the run directory.
+
+use crate::rundir;
+use crate::Simulation;
+use hdrhistogram::Histogram;
+use iceoryx2::port::listener::ListenerWaitError;
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::prelude::*;
+use msgs::ipc::{self, CommandMsg, RunId, StepHeader, TruthState, EV_END};
+use msgs::{Command, Scenario};
+use serde_json::{json, Value};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Options of `skywriter-world`.
+#[derive(Clone, Debug)]
+pub struct ServerArgs {
+    /// The run id (service-name and file prefix).
+    pub run_id: String,
+    /// The resolved scenario (written by the launcher).
+    pub scenario: PathBuf,
+    /// The run directory to write.
+    pub out: PathBuf,
+    /// Give up when the agents have not all connected after this long, s.
+    pub startup_timeout_s: f64,
+    /// Worker threads of the propagation (results do not depend on it).
+    pub threads: usize,
+    /// Print `progress <done> <total> <in place>` lines on stdout.
+    pub progress: bool,
+}
+
+/// Raises the soft RLIMIT_NOFILE to the hard limit (the world needs ≈ 5 fds per agent).
+pub fn raise_nofile() -> (u64, u64) {
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit read and write the rlimit we pass.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut r) == 0 && r.rlim_cur < r.rlim_max {
+            r.rlim_cur = r.rlim_max;
+            libc::setrlimit(libc::RLIMIT_NOFILE, &r);
+            libc::getrlimit(libc::RLIMIT_NOFILE, &mut r);
+        }
+    }
+    (r.rlim_cur as u64, r.rlim_max as u64)
+}
+
+/// The four latency histograms of a run (ns) plus the whole gather of a step.
+pub struct Latency {
+    /// World send → agent receive.
+    pub world_to_agent: Histogram<u64>,
+    /// Agent receive → agent send.
+    pub agent_compute: Histogram<u64>,
+    /// Agent send → world receive.
+    pub agent_to_world: Histogram<u64>,
+    /// World send → world receive (per agent).
+    pub round_trip: Histogram<u64>,
+    /// World send → last expected command (per step).
+    pub step_gather: Histogram<u64>,
+}
+
+fn hist() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("valid histogram bounds")
+}
+
+impl Default for Latency {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Latency {
+    /// Empty histograms (1 ns … 1 h, 3 significant digits).
+    pub fn new() -> Self {
+        Latency {
+            world_to_agent: hist(),
+            agent_compute: hist(),
+            agent_to_world: hist(),
+            round_trip: hist(),
+            step_gather: hist(),
+        }
+    }
+
+    /// Records one command's time stamps (`recv` = world receive time, ns).
+    pub fn record(&mut self, m: &CommandMsg, recv: u64) {
+        self.world_to_agent
+            .saturating_record(m.t_agent_recv_ns.saturating_sub(m.t_world_send_ns));
+        self.agent_compute
+            .saturating_record(m.t_agent_send_ns.saturating_sub(m.t_agent_recv_ns));
+        self.agent_to_world
+            .saturating_record(recv.saturating_sub(m.t_agent_send_ns));
+        self.round_trip
+            .saturating_record(recv.saturating_sub(m.t_world_send_ns));
+    }
+
+    fn named(&self) -> [(&'static str, &Histogram<u64>); 5] {
+        [
+            ("world_to_agent", &self.world_to_agent),
+            ("agent_compute", &self.agent_compute),
+            ("agent_to_world", &self.agent_to_world),
+            ("round_trip", &self.round_trip),
+            ("step_gather", &self.step_gather),
+        ]
+    }
+
+    /// {p50,p90,p99,p999,max} of a histogram in µs (null when empty).
+    pub fn percentiles_us(h: &Histogram<u64>) -> Value {
+        if h.is_empty() {
+            return Value::Null;
+        }
+        let us = |v: u64| v as f64 / 1000.0;
+        json!({
+            "p50": us(h.value_at_quantile(0.5)),
+            "p90": us(h.value_at_quantile(0.9)),
+            "p99": us(h.value_at_quantile(0.99)),
+            "p999": us(h.value_at_quantile(0.999)),
+            "max": us(h.max()),
+        })
+    }
+
+    /// latency.json: every histogram's percentiles (µs), count and mean.
+    pub fn to_json(&self) -> Value {
+        let mut m = serde_json::Map::new();
+        for (name, h) in self.named() {
+            let mut v = Self::percentiles_us(h);
+            if let Value::Object(o) = &mut v {
+                o.insert("count".into(), json!(h.len()));
+                o.insert("mean".into(), json!(h.mean() / 1000.0));
+                o.insert("min".into(), json!(h.min() as f64 / 1000.0));
+            }
+            m.insert(name.into(), v);
+        }
+        m.insert("unit".into(), json!("us"));
+        Value::Object(m)
+    }
+
+    /// latency.csv: `histogram,upper_us,count`, logarithmic buckets (1 µs, ×2^(1/4)),
+    /// non-empty buckets only; `count` = samples in (previous upper, upper].
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("histogram,upper_us,count\n");
+        for (name, h) in self.named() {
+            if h.is_empty() {
+                continue;
+            }
+            for v in h.iter_log(1000, 2f64.powf(0.25)) {
+                let c = v.count_since_last_iteration();
+                if c > 0 {
+                    out += &format!("{name},{},{c}\n", v.value_iterated_to() as f64 / 1000.0);
+                }
+            }
+        }
+        out
+    }
+}
+
+struct Log {
+    text: String,
+}
+
+impl Log {
+    fn line(&mut self, s: &str) {
+        eprintln!("skywriter-world: {s}");
+        self.text.push_str(s);
+        self.text.push('\n');
+    }
+}
+
+fn wait_err(e: ListenerWaitError) -> Result<(), String> {
+    match e {
+        ListenerWaitError::InterruptSignal => Ok(()),
+        e => Err(format!("waiting for commands: {e:?}")),
+    }
+}
+
+fn terminated(node: &Node<ipc::Ipc>) -> bool {
+    matches!(node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest))
+}
+
+/// The agents that have a commands publisher (by port name).
+fn connected_agents(cmd: &ipc::CommandsService, n: usize) -> Vec<bool> {
+    let mut v = vec![false; n];
+    cmd.dynamic_config().list_publishers(|d| {
+        if let Some(k) = ipc::agent_index(d.publisher_name.as_str()) {
+            if k < n {
+                v[k] = true;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    v
+}
+
+/// Agents with every port connected: estimates subscriber + listener, commands
+/// publisher + notifier (by port name).
+fn fully_connected(
+    est: &ipc::EstimatesService,
+    est_ev: &ipc::EventService,
+    cmd: &ipc::CommandsService,
+    cmd_ev: &ipc::EventService,
+    n: usize,
+) -> Vec<bool> {
+    let mut c = vec![0u8; n];
+    let mut mark = |name: &str| {
+        if let Some(k) = ipc::agent_index(name) {
+            if k < n {
+                c[k] += 1;
+            }
+        }
+    };
+    est.dynamic_config().list_subscribers(|d| {
+        mark(d.subscriber_name.as_str());
+        CallbackProgression::Continue
+    });
+    est_ev.dynamic_config().list_listeners(|d| {
+        mark(d.listener_name.as_str());
+        CallbackProgression::Continue
+    });
+    cmd.dynamic_config().list_publishers(|d| {
+        mark(d.publisher_name.as_str());
+        CallbackProgression::Continue
+    });
+    cmd_ev.dynamic_config().list_notifiers(|d| {
+        mark(d.notifier_name.as_str());
+        CallbackProgression::Continue
+    });
+    c.into_iter().map(|x| x >= 4).collect()
+}
+
+fn list(v: &[usize]) -> String {
+    const MAX: usize = 20;
+    let mut s: Vec<String> = v.iter().take(MAX).map(|k| k.to_string()).collect();
+    if v.len() > MAX {
+        s.push(format!("… ({} in all)", v.len()));
+    }
+    s.join(", ")
+}
+
+/// Runs the world process to the end and writes the run directory.
+pub fn run(a: &ServerArgs) -> Result<(), String> {
+    let t_start = Instant::now();
+    let (nofile, _) = raise_nofile();
+    ipc::quiet_logs();
+    let s = Scenario::from_file(&a.scenario, &[]).map_err(|e| e.to_string())?;
+    let run = RunId::new(&a.run_id)?;
+    let mut sim = Simulation::new(&s)?;
+    sim.threads = a.threads.max(1);
+    let n = sim.satellites();
+    let mut log = Log {
+        text: String::new(),
+    };
+    if nofile < (5 * n + 64) as u64 {
+        log.line(&format!(
+            "warning: RLIMIT_NOFILE is {nofile}, the world needs about {} file descriptors",
+            5 * n + 64
+        ));
+    }
+    let cfg = ipc::config(&run, n)?;
+    let node = ipc::node("world", &cfg)?;
+    let est = ipc::estimates_service(&node, &run, n)?;
+    let est_ev = ipc::event_service(&node, &run, "estimates", n)?;
+    let cmd = ipc::commands_service(&node, &run, n)?;
+    let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
+    let truth = ipc::truth_service(&node, &run, n)?;
+    let truth_ev = ipc::event_service(&node, &run, "truth", n)?;
+    // The listener first: an agent's hello sent after this is never lost.
+    let cmd_listener = ipc::listener(&cmd_ev, "world")?;
+    let cmd_sub = ipc::commands_subscriber(&cmd)?;
+    let est_pub = ipc::estimates_publisher(&est, n)?;
+    let est_notifier = ipc::notifier(&est_ev, "world")?;
+    let truth_pub = ipc::truth_publisher(&truth, n)?;
+    let truth_notifier = ipc::notifier(&truth_ev, "world")?;
+
+    // Start-up gate: every agent has all four ports.
+    let t_gate = Instant::now();
+    let timeout = Duration::from_secs_f64(a.startup_timeout_s.max(0.1));
+    loop {
+        if terminated(&node) {
+            return Err("terminated by a signal while waiting for the agents".into());
+        }
+        let ok = fully_connected(&est, &est_ev, &cmd, &cmd_ev, n);
+        let missing: Vec<usize> = (0..n).filter(|k| !ok[*k]).collect();
+        if missing.is_empty() {
+            break;
+        }
+        if t_gate.elapsed() >= timeout {
+            return Err(format!(
+                "{} of {n} agents did not connect within {:.1} s: agents {}",
+                missing.len(),
+                timeout.as_secs_f64(),
+                list(&missing)
+            ));
+        }
+        while cmd_sub.receive().map_err(|e| format!("commands: {e:?}"))?.is_some() {}
+        cmd_listener
+            .timed_wait(|_| {}, Duration::from_millis(50))
+            .map(|_| ())
+            .or_else(wait_err)?;
+    }
+    let startup_s = t_start.elapsed().as_secs_f64();
+    log.line(&format!(
+        "{}: {n} agents connected {:.3} s after the world started (run {run})",
+        s.name, startup_s
+    ));
+    if a.progress {
+        println!("ready {startup_s}");
+    }
+
+    let deadline = Duration::from_secs_f64(s.sim.deadline_ms / 1000.0);
+    let mut lat = Latency::new();
+    let mut live = vec![true; n];
+    let mut missed: u64 = 0;
+    let mut missed_steps: u64 = 0;
+    let mut late: u64 = 0;
+    let mut last_pct = -1i64;
+    // Wall time per phase: estimates + send, gather, record + truth, propagation.
+    let mut phases = [0.0f64; 4];
+    let t_loop = Instant::now();
+    let mut out = std::io::stdout();
+    while !sim.done() {
+        if terminated(&node) {
+            return Err(format!(
+                "terminated by a signal at step {} of {}",
+                sim.step, sim.n_steps
+            ));
+        }
+        let step = sim.step;
+        let ph0 = Instant::now();
+        let estimates = sim.estimates();
+        // One sample: row i = agent i's estimate.
+        let mut sample = match est_pub.loan_slice_uninit(n * n) {
+            Ok(x) => x,
+            Err(_) => {
+                // Stopped or dead agents may hold old samples: clean up once and retry.
+                node.try_cleanup_dead_nodes();
+                est_pub
+                    .loan_slice_uninit(n * n)
+                    .map_err(|e| format!("step {step}: cannot loan an estimates sample: {e:?}"))?
+            }
+        };
+        {
+            let rows = sample.payload_mut();
+            for (i, e) in estimates.iter().enumerate() {
+                let mut row = vec![ipc::RelState::default(); n];
+                ipc::encode_row(e.as_ref(), i, &mut row);
+                for (dst, src) in rows[i * n..(i + 1) * n].iter_mut().zip(row) {
+                    dst.write(src);
+                }
+            }
+        }
+        // SAFETY: every one of the n·n entries was written above.
+        let mut sample = unsafe { sample.assume_init() };
+        let t_send = ipc::monotonic_ns();
+        *sample.user_header_mut() = StepHeader {
+            step,
+            t: sim.t(),
+            t_send_ns: t_send,
+            n: n as u32,
+            version: ipc::PROTOCOL_VERSION,
+        };
+        sample
+            .send()
+            .map_err(|e| format!("step {step}: sending estimates: {e:?}"))?;
+        est_notifier
+            .notify()
+            .map_err(|e| format!("step {step}: notifying agents: {e:?}"))?;
+
+        let ph1 = Instant::now();
+        let expected: Vec<bool> = (0..n)
+            .map(|k| estimates[k].is_some() && live[k])
+            .collect();
+        let need = expected.iter().filter(|x| **x).count();
+        let mut cmds: Vec<Option<Command>> = vec![None; n];
+        let mut got = 0usize;
+        let t_deadline = Instant::now() + deadline;
+        loop {
+            while let Some(smp) = cmd_sub
+                .receive()
+                .map_err(|e| format!("step {step}: receiving commands: {e:?}"))?
+            {
+                let m = *smp.payload();
+                drop(smp);
+                let recv = ipc::monotonic_ns();
+                let k = m.sat as usize;
+                if m.step == step && k < n && cmds[k].is_none() {
+                    cmds[k] = Some(m.to_command());
+                    lat.record(&m, recv);
+                    if expected[k] {
+                        got += 1;
+                    }
+                    live[k] = true;
+                } else {
+                    late += 1;
+                }
+            }
+            if got >= need {
+                lat.step_gather
+                    .saturating_record(ipc::monotonic_ns().saturating_sub(t_send));
+                break;
+            }
+            let now = Instant::now();
+            if now >= t_deadline {
+                let absent: Vec<usize> = (0..n)
+                    .filter(|k| expected[*k] && cmds[*k].is_none())
+                    .collect();
+                missed += absent.len() as u64;
+                missed_steps += 1;
+                node.try_cleanup_dead_nodes();
+                let conn = connected_agents(&cmd, n);
+                let dead: Vec<usize> = absent.iter().copied().filter(|k| !conn[*k]).collect();
+                for k in &dead {
+                    live[*k] = false;
+                }
+                log.line(&format!(
+                    "step {step}: deadline {} ms missed by agents {}{}",
+                    s.sim.deadline_ms,
+                    list(&absent),
+                    if dead.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" (gone: {})", list(&dead))
+                    }
+                ));
+                break;
+            }
+            cmd_listener
+                .timed_wait(|_| {}, t_deadline - now)
+                .map(|_| ())
+                .or_else(wait_err)?;
+        }
+        let ph2 = Instant::now();
+        sim.apply(&cmds);
+        sim.record();
+        publish_truth(&sim, &truth_pub, &truth_notifier, n)?;
+        let ph3 = Instant::now();
+        sim.advance();
+        let ph4 = Instant::now();
+        phases[0] += (ph1 - ph0).as_secs_f64();
+        phases[1] += (ph2 - ph1).as_secs_f64();
+        phases[2] += (ph3 - ph2).as_secs_f64();
+        phases[3] += (ph4 - ph3).as_secs_f64();
+        if a.progress {
+            let pct = (1000 * sim.step / sim.n_steps.max(1)) as i64;
+            if pct != last_pct || sim.done() {
+                last_pct = pct;
+                let frac = sim
+                    .records
+                    .last()
+                    .map(|r| r.image.in_place_frac)
+                    .unwrap_or(0.0);
+                let _ = writeln!(out, "progress {} {} {frac}", sim.step, sim.n_steps);
+                let _ = out.flush();
+            }
+        }
+    }
+    sim.finish();
+    let loop_s = t_loop.elapsed().as_secs_f64();
+    // Tell agents and observers that the run is over.
+    let _ = est_notifier.notify_with_custom_event_id(EventId::new(EV_END));
+    let _ = truth_notifier.notify_with_custom_event_id(EventId::new(EV_END));
+    let wall = t_start.elapsed().as_secs_f64();
+    let rt = Latency::percentiles_us(&lat.round_trip);
+    log.line(&format!(
+        "{} steps in {loop_s:.2} s ({:.0} steps/s); round trip µs {}; missed commands {missed} in {missed_steps} steps; late commands {late}",
+        sim.step,
+        sim.step as f64 / loop_s.max(1e-9),
+        rt
+    ));
+    log.line(&format!(
+        "world time: estimates+send {:.2} s, gather {:.2} s, record+truth {:.2} s, propagation {:.2} s",
+        phases[0], phases[1], phases[2], phases[3]
+    ));
+    let mut summary = rundir::summary(&sim, "processes", wall, rt, missed, json!([]));
+    if let Value::Object(o) = &mut summary {
+        o.insert("startup_s".into(), json!(startup_s));
+        o.insert("loop_s".into(), json!(loop_s));
+        o.insert("missed_steps".into(), json!(missed_steps));
+        o.insert("late_commands".into(), json!(late));
+        o.insert("deadline_ms".into(), json!(s.sim.deadline_ms));
+        o.insert("run_id".into(), json!(run.as_str()));
+        o.insert(
+            "world_phases_s".into(),
+            json!({"estimates_send": phases[0], "gather": phases[1], "record_truth": phases[2], "propagation": phases[3]}),
+        );
+    }
+    write_outputs(&a.out, &sim, &summary, &log.text, &lat)
+}
+
+fn publish_truth(
+    sim: &Simulation,
+    p: &ipc::TruthPublisher,
+    notifier: &ipc::IpcNotifier,
+    n: usize,
+) -> Result<(), String> {
+    let step = sim.step;
+    let smp = p
+        .loan_slice_uninit(n)
+        .map_err(|e| format!("step {step}: cannot loan a truth sample: {e:?}"))?;
+    let mut smp = smp.write_from_fn(|k| {
+        let b = &sim.prop.bodies[k];
+        TruthState {
+            sat: k as u32,
+            separated: b.separated as u32,
+            r: [b.state.r.x, b.state.r.y, b.state.r.z],
+            v: [b.state.v.x, b.state.v.y, b.state.v.z],
+        }
+    });
+    *smp.user_header_mut() = StepHeader {
+        step,
+        t: sim.t(),
+        t_send_ns: ipc::monotonic_ns(),
+        n: n as u32,
+        version: ipc::PROTOCOL_VERSION,
+    };
+    smp.send()
+        .map_err(|e| format!("step {step}: sending the truth: {e:?}"))?;
+    notifier
+        .notify()
+        .map_err(|e| format!("step {step}: notifying observers: {e:?}"))?;
+    Ok(())
+}
+
+fn write_outputs(
+    dir: &Path,
+    sim: &Simulation,
+    summary: &Value,
+    log: &str,
+    lat: &Latency,
+) -> Result<(), String> {
+    rundir::write_all(dir, sim, summary, log)?;
+    let js = serde_json::to_string_pretty(&lat.to_json()).map_err(|e| e.to_string())?;
+    let p = dir.join("latency.json");
+    std::fs::write(&p, js + "\n").map_err(|e| format!("{}: {e}", p.display()))?;
+    let p = dir.join("latency.csv");
+    std::fs::write(&p, lat.to_csv()).map_err(|e| format!("{}: {e}", p.display()))
+}
