@@ -48,7 +48,10 @@ fn pid_alive(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
         Ok(s) => {
             // "pid (comm) S ...": the state follows the last ')'.
-            let st = s.rsplit(')').next().and_then(|t| t.trim_start().chars().next());
+            let st = s
+                .rsplit(')')
+                .next()
+                .and_then(|t| t.trim_start().chars().next());
             !matches!(st, Some('Z') | Some('X') | None)
         }
         Err(_) => false,
@@ -121,7 +124,10 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let mut seen_world = false;
     loop {
         // Drain before blocking: a sample may have arrived with its wake-up consumed.
-        while let Some(smp) = sub.receive().map_err(|e| format!("receive estimate: {e:?}"))? {
+        while let Some(smp) = sub
+            .receive()
+            .map_err(|e| format!("receive estimate: {e:?}"))?
+        {
             let t_recv = ipc::monotonic_ns();
             let h = *smp.user_header();
             if h.version != ipc::PROTOCOL_VERSION || h.n as usize != n {

@@ -43,6 +43,9 @@ enum Cmd {
         /// Processes mode: seconds the world waits for every agent to connect.
         #[arg(long, hide = true)]
         startup_timeout_s: Option<f64>,
+        /// Processes mode: propagation threads of the world process.
+        #[arg(long, hide = true)]
+        world_threads: Option<usize>,
     },
     /// Run a scenario for each value of one key (in one process, across the cores) and
     /// tabulate the results.
@@ -57,6 +60,13 @@ enum Cmd {
         out: Option<PathBuf>,
         #[arg(long, short)]
         quiet: bool,
+    },
+    /// (Re)draw the plots and the animation of a finished run directory.
+    Report {
+        dir: PathBuf,
+        /// Also write SVG copies of the plots.
+        #[arg(long)]
+        svg: bool,
     },
     /// Benchmarks.
     Bench {
@@ -104,6 +114,15 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Check { scenario, set } => check::run(&scenario, &set),
+        Cmd::Report { dir, svg } => {
+            launcher::report::draw_all(&dir, &launcher::report::ReportOptions { svg }).map(
+                |files| {
+                    for f in files {
+                        println!("{}", f.display());
+                    }
+                },
+            )
+        }
         Cmd::Sweep {
             scenario,
             param,
@@ -135,6 +154,7 @@ fn main() -> ExitCode {
             run_id,
             agent_exit,
             startup_timeout_s,
+            world_threads,
         } => parse_agent_exit(agent_exit.as_deref()).and_then(|agent_exit| {
             run::run(&run::RunArgs {
                 scenario,
@@ -146,6 +166,7 @@ fn main() -> ExitCode {
                     run_id,
                     agent_exit,
                     startup_timeout_s,
+                    world_threads,
                 },
             })
             .map(|dir| println!("{}", dir.display()))

@@ -39,6 +39,8 @@ pub struct ProcOptions {
     pub agent_exit: Option<(usize, u64)>,
     /// Seconds the world waits for all agents to connect (default 30 + N/10).
     pub startup_timeout_s: Option<f64>,
+    /// Propagation threads of the world (default: as `--in-process`).
+    pub world_threads: Option<usize>,
 }
 
 /// What a processes run returns to `run`.
@@ -132,8 +134,12 @@ pub fn run_files(id: &str) -> Vec<PathBuf> {
         .collect()
 }
 
+/// Removes files (and directories); then the node directories
+/// (`/tmp/iceoryx2/nodes/<node id>/`, one per node, so of the same run) that held them
+/// and are empty now.
 fn remove(paths: &[PathBuf]) -> usize {
     let mut n = 0;
+    let mut parents = Vec::new();
     for p in paths {
         let ok = if p.is_dir() {
             fs::remove_dir_all(p).is_ok()
@@ -141,6 +147,17 @@ fn remove(paths: &[PathBuf]) -> usize {
             fs::remove_file(p).is_ok()
         };
         n += ok as usize;
+        if let Some(d) = p.parent() {
+            if d.parent() == Some(Path::new(IOX_ROOT).join("nodes").as_path()) {
+                parents.push(d.to_path_buf());
+            }
+        }
+    }
+    parents.sort();
+    parents.dedup();
+    for d in parents {
+        // Fails (and keeps it) unless empty.
+        let _ = fs::remove_dir(&d);
     }
     n
 }
@@ -268,9 +285,7 @@ async fn run_async(
     let agents_log = dir.join("agents.log");
     let wl = fs::File::create(&world_log).map_err(|e| format!("{}: {e}", world_log.display()))?;
     let al = fs::File::create(&agents_log).map_err(|e| format!("{}: {e}", agents_log.display()))?;
-    let startup_timeout = opts
-        .startup_timeout_s
-        .unwrap_or(30.0 + n as f64 / 10.0);
+    let startup_timeout = opts.startup_timeout_s.unwrap_or(30.0 + n as f64 / 10.0);
 
     let mut wcmd = Command::new(&world_exe);
     wcmd.arg("--run-id")
@@ -282,7 +297,12 @@ async fn run_async(
         .arg("--startup-timeout-s")
         .arg(startup_timeout.to_string())
         .arg("--threads")
-        .arg(crate::run::threads().to_string())
+        .arg(
+            opts.world_threads
+                .unwrap_or_else(crate::run::threads)
+                .max(1)
+                .to_string(),
+        )
         .arg("--progress")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())

@@ -168,8 +168,7 @@ fn fmt_h(v: &Value) -> String {
         .unwrap_or_else(|| "never".into())
 }
 
-/// Draws the plots of a run directory.
+/// Draws the plots of a run directory (PNG).
 pub fn report(dir: &Path) -> Result<(), String> {
-    let _ = dir;
-    Ok(())
+    crate::report::draw_all(dir, &crate::report::ReportOptions { svg: false }).map(|_| ())
 }

@@ -6,7 +6,6 @@ use crate::{inprocess, rundir};
 use msgs::Scenario;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// One row of a sweep table.
@@ -73,21 +72,18 @@ pub fn sweep(
         }
         scenarios.push(Scenario::from_file(s0, &all).map_err(|e| e.to_string())?);
     }
-    let jobs = Arc::new(Mutex::new((0..values.len()).collect::<Vec<_>>()));
-    let results: Arc<Mutex<Vec<Option<Result<Value, String>>>>> =
-        Arc::new(Mutex::new(vec![None; values.len()]));
-    std::thread::scope(|sc| {
-        for _ in 0..workers.max(1) {
-            let jobs = Arc::clone(&jobs);
-            let results = Arc::clone(&results);
-            let scenarios = &scenarios;
-            let values = &values;
-            sc.spawn(move || loop {
-                let Some(i) = jobs.lock().map(|mut j| j.pop()).unwrap_or(None) else {
-                    break;
-                };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(workers.max(1))
+        .build()
+        .map_err(|e| format!("sweep workers: {e}"))?;
+    let results: Vec<Result<Value, String>> = pool.install(|| {
+        use rayon::prelude::*;
+        scenarios
+            .par_iter()
+            .zip(values.par_iter())
+            .map(|(sc, v)| {
                 let t0 = Instant::now();
-                let out = inprocess::run(&scenarios[i], 1, &mut |_, _, _| {}).map(|sim| {
+                let out = inprocess::run(sc, 1, &mut |_, _, _| {}).map(|sim| {
                     rundir::summary(
                         &sim,
                         "in-process",
@@ -100,31 +96,23 @@ pub fn sweep(
                 if !quiet {
                     match &out {
                         Ok(sm) => eprintln!(
-                            "  {key} = {}: converged_h {}, image_formed_h {} ({:.1} s)",
-                            values[i],
+                            "  {key} = {v}: converged_h {}, image_formed_h {} ({:.1} s)",
                             cell(&sm["converged_h"]),
                             cell(&sm["image_formed_h"]),
                             t0.elapsed().as_secs_f64()
                         ),
-                        Err(e) => eprintln!("  {key} = {}: failed: {e}", values[i]),
+                        Err(e) => eprintln!("  {key} = {v}: failed: {e}"),
                     }
                 }
-                if let Ok(mut r) = results.lock() {
-                    r[i] = Some(out);
-                }
-            });
-        }
+                out
+            })
+            .collect()
     });
-    let results = Arc::try_unwrap(results)
-        .map_err(|_| "sweep threads".to_string())?
-        .into_inner()
-        .map_err(|e| e.to_string())?;
     let mut rows = Vec::new();
     for (v, r) in values.iter().zip(results) {
-        let summary = r.unwrap_or_else(|| Err("not run".into()))?;
         rows.push(Row {
             value: v.clone(),
-            summary,
+            summary: r?,
         });
     }
     Ok((key.to_string(), rows))

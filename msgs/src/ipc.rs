@@ -355,7 +355,10 @@ pub fn node(name: &str, cfg: &Config) -> Result<Node<Ipc>, String> {
 
 /// Retries an open/create a few times: concurrent start-up of many processes can see
 /// transient states (`ServiceInCorruptedState`, `IsMarkedForDestruction`, `SystemInFlux`).
-fn retry<T, E: std::fmt::Debug>(what: &str, mut f: impl FnMut() -> Result<T, E>) -> Result<T, String> {
+fn retry<T, E: std::fmt::Debug>(
+    what: &str,
+    mut f: impl FnMut() -> Result<T, E>,
+) -> Result<T, String> {
     let mut last = String::new();
     for i in 0..20 {
         match f() {
@@ -393,7 +396,11 @@ pub type IpcListener = Listener<Ipc>;
 pub type IpcNotifier = Notifier<Ipc>;
 
 /// Opens (or creates) `R/estimates` (pub/sub) for `n` satellites.
-pub fn estimates_service(node: &Node<Ipc>, run: &RunId, n: usize) -> Result<EstimatesService, String> {
+pub fn estimates_service(
+    node: &Node<Ipc>,
+    run: &RunId,
+    n: usize,
+) -> Result<EstimatesService, String> {
     let name = run.service("estimates")?;
     retry("open service estimates", || {
         node.service_builder(&name)
@@ -430,7 +437,10 @@ pub fn estimates_publisher(s: &EstimatesService, n: usize) -> Result<EstimatesPu
 }
 
 /// An agent's estimates subscriber (buffer 1: only the newest step matters).
-pub fn estimates_subscriber(s: &EstimatesService, port: &str) -> Result<EstimatesSubscriber, String> {
+pub fn estimates_subscriber(
+    s: &EstimatesService,
+    port: &str,
+) -> Result<EstimatesSubscriber, String> {
     let pn = port_name(port)?;
     s.subscriber_builder()
         .buffer_size(1)
@@ -440,7 +450,11 @@ pub fn estimates_subscriber(s: &EstimatesService, port: &str) -> Result<Estimate
 }
 
 /// Opens (or creates) `R/commands` (pub/sub).
-pub fn commands_service(node: &Node<Ipc>, run: &RunId, n: usize) -> Result<CommandsService, String> {
+pub fn commands_service(
+    node: &Node<Ipc>,
+    run: &RunId,
+    n: usize,
+) -> Result<CommandsService, String> {
     let name = run.service("commands")?;
     retry("open service commands", || {
         node.service_builder(&name)
@@ -512,9 +526,18 @@ pub fn truth_subscriber(s: &TruthService) -> Result<TruthSubscriber, String> {
 }
 
 /// Opens (or creates) the event service `R/<what>` (`estimates`, `commands`, `truth`).
-pub fn event_service(node: &Node<Ipc>, run: &RunId, what: &str, n: usize) -> Result<EventService, String> {
+pub fn event_service(
+    node: &Node<Ipc>,
+    run: &RunId,
+    what: &str,
+    n: usize,
+) -> Result<EventService, String> {
     let name = run.service(what)?;
-    let cap = if what == "truth" { 2 * HEADROOM } else { n + HEADROOM };
+    let cap = if what == "truth" {
+        2 * HEADROOM
+    } else {
+        n + HEADROOM
+    };
     retry(&format!("open event service {what}"), || {
         node.service_builder(&name)
             .event()
@@ -569,7 +592,10 @@ mod tests {
             step: 7,
             t: 420.0,
             sat: 2,
-            own: Cartesian::new(V3::new(1.0e6, -0.1, f64::MIN_POSITIVE), V3::new(7.7e3, 1e-300, -0.0)),
+            own: Cartesian::new(
+                V3::new(1.0e6, -0.1, f64::MIN_POSITIVE),
+                V3::new(7.7e3, 1e-300, -0.0),
+            ),
             peers: vec![
                 Peer {
                     sat: 0,

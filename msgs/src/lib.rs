@@ -2,10 +2,10 @@
 //! (`scenario`), the per-step estimate and command (`types`), and (for the processes
 //! mode) the iceoryx2 payload types and service names.
 
+pub mod ipc;
 pub mod sailing;
 pub mod scenario;
 pub mod types;
-pub mod ipc;
 
 pub use scenario::Scenario;
 pub use types::{Command, Estimate, Peer};

@@ -434,6 +434,41 @@ fn err(msg: impl Into<String>) -> ScenarioError {
     }
 }
 
+/// Line and column (1-based) of a dotted key such as `satellite.mass_kg` or
+/// `faults[2].sat` in scenario text: the `key =` line inside its `[table]` (or the
+/// table header itself for a key that names a table). A plain line scan: enough to
+/// point a user at what to fix.
+pub fn locate_key(text: &str, dotted: &str) -> Option<(usize, usize)> {
+    let clean = |s: &str| s.split('[').next().unwrap_or("").to_string();
+    let parts: Vec<String> = dotted.split('.').map(clean).collect();
+    let (table, leaf) = match parts.len() {
+        0 => return None,
+        1 => (String::new(), parts[0].clone()),
+        n => (parts[..n - 1].join("."), parts[n - 1].clone()),
+    };
+    let mut current = String::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim_start();
+        let col = raw.len() - line.len() + 1;
+        if let Some(h) = line.strip_prefix('[') {
+            let h = h.trim_start_matches('[');
+            current = h.split(']').next().unwrap_or("").trim().to_string();
+            if current == dotted {
+                return Some((i + 1, col));
+            }
+            continue;
+        }
+        if current == table {
+            if let Some(rest) = line.strip_prefix(leaf.as_str()) {
+                if rest.trim_start().starts_with('=') {
+                    return Some((i + 1, col));
+                }
+            }
+        }
+    }
+    None
+}
+
 /// Parses a `--set KEY=VALUE` value: a TOML value when it is one, else a plain string.
 pub fn parse_override_value(v: &str) -> toml::Value {
     let doc = format!("v = {v}");
@@ -554,9 +589,16 @@ impl Scenario {
                     ))
                 })?
         };
-        scenario
-            .validate()
-            .map_err(|e| err(format!("{origin}: {}", e.message)))?;
+        scenario.validate().map_err(|e| {
+            // Point at the offending key in the file when it is written there.
+            let key = e.message.split([' ', ':']).next().unwrap_or("");
+            match locate_key(text, key) {
+                Some((line, col)) if overrides.iter().all(|o| !o.starts_with(key)) => {
+                    err(format!("{origin}:{line}:{col}: {}", e.message))
+                }
+                _ => err(format!("{origin}: {}", e.message)),
+            }
+        })?;
         Ok(scenario)
     }
 
@@ -839,7 +881,10 @@ mod tests {
         let m = msg("name = \"t\"\n[satellite]\nmass_kg = \"heavy\"\n", &[]);
         assert!(m.contains("mass_kg") || m.contains("line 3"), "{m}");
         let m = msg("name = \"t\"\n[satellite]\nmass_kg = -1.0\n", &[]);
-        assert!(m.contains("satellite.mass_kg"), "{m}");
+        assert!(
+            m.contains("satellite.mass_kg") && m.contains("bad.toml:3:1"),
+            "{m}"
+        );
         let m = msg("name = \"t\"\n[orbit]\naltitude_km = 90.0\n", &[]);
         assert!(m.contains("orbit.altitude_km"), "{m}");
         let m = msg("name = \"t\"\n[image]\ntext = \"И@\"\n", &[]);

@@ -216,8 +216,14 @@ fn hcw_matches_nonlinear_relative_motion_and_its_error_shrinks_with_separation()
     for rho in [400.0, 200.0, 100.0] {
         // A projected circular orbit (eq. 8) of radius ρ: closed in HCW.
         let x0 = model::hcw::projected_circular(rho * 0.6, rho * 0.8, omega, 0.0);
-        let deputy = model::frames::absolute_state(&chief, &model::frames::Relative::from_vec6(&x0));
-        let mut p = Propagator::new(e.clone(), Method::Dp5, 5.0, vec![(0.0, chief), (0.0, deputy)]);
+        let deputy =
+            model::frames::absolute_state(&chief, &model::frames::Relative::from_vec6(&x0));
+        let mut p = Propagator::new(
+            e.clone(),
+            Method::Dp5,
+            5.0,
+            vec![(0.0, chief), (0.0, deputy)],
+        );
         let mut worst: f64 = 0.0;
         let steps = 60;
         for k in 1..=steps {
@@ -229,7 +235,13 @@ fn hcw_matches_nonlinear_relative_motion_and_its_error_shrinks_with_separation()
         }
         // Absolute: sub-metre over one orbit at 400 m, decreasing with ρ.
         rel_err.push(worst / rho);
-        assert!(worst < 1.0, "ρ = {rho} m: HCW error {worst:.3} m after one orbit");
+        assert!(
+            worst < 1.0,
+            "ρ = {rho} m: HCW error {worst:.3} m after one orbit"
+        );
     }
-    assert!(rel_err[1] < 0.6 * rel_err[0] && rel_err[2] < 0.6 * rel_err[1], "relative errors {rel_err:?}");
+    assert!(
+        rel_err[1] < 0.6 * rel_err[0] && rel_err[2] < 0.6 * rel_err[1],
+        "relative errors {rel_err:?}"
+    );
 }

@@ -105,13 +105,28 @@ impl Environment {
     /// nominal coefficients at sail angle θ (see `Actuation::Planned`), OSK, m/s².
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub fn planned_force(&self, slow: &SlowTerms, r: &V3, v: &V3, f: &V3, k: f64, theta: f64, fluct: f64) -> V3 {
+    pub fn planned_force(
+        &self,
+        slow: &SlowTerms,
+        r: &V3,
+        v: &V3,
+        f: &V3,
+        k: f64,
+        theta: f64,
+        fluct: f64,
+    ) -> V3 {
         let va = self.air_velocity(r, v);
         let k_true = self.density_at(slow, r) * fluct * va.norm_squared() * self.sail_aom;
         let s = k_true / k;
         let ratio = |t: f64, n: f64| if n.abs() > 1e-12 { t / n } else { 1.0 };
-        let rx = ratio(aero::p(theta, &self.true_coeffs), aero::p(theta, &self.nominal_coeffs));
-        let rl = ratio(aero::g(theta, &self.true_coeffs), aero::g(theta, &self.nominal_coeffs));
+        let rx = ratio(
+            aero::p(theta, &self.true_coeffs),
+            aero::p(theta, &self.nominal_coeffs),
+        );
+        let rl = ratio(
+            aero::g(theta, &self.true_coeffs),
+            aero::g(theta, &self.nominal_coeffs),
+        );
         V3::new(f.x * s * rx, f.y * s * rl, f.z * s * rl)
     }
 

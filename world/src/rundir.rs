@@ -4,14 +4,14 @@
 //! both writers of a run directory use it: the launcher (`--in-process`) and the world
 //! process (processes mode).
 
+use crate::metrics::{image_positions, settled_time};
+use crate::Simulation;
 use model::frames::Cartesian;
 use msgs::Scenario;
 use serde_json::{json, Value};
 use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use crate::metrics::{image_positions, settled_time};
-use crate::Simulation;
 
 /// The default run directory: runs/<scenario name>-<UTC timestamp>/.
 pub fn default_dir(s: &Scenario) -> PathBuf {

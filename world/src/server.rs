@@ -16,8 +16,8 @@
 use crate::rundir;
 use crate::Simulation;
 use hdrhistogram::Histogram;
-use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, CommandMsg, RunId, StepHeader, TruthState, EV_END};
 use msgs::{Command, Scenario};
@@ -57,7 +57,7 @@ pub fn raise_nofile() -> (u64, u64) {
             libc::getrlimit(libc::RLIMIT_NOFILE, &mut r);
         }
     }
-    (r.rlim_cur as u64, r.rlim_max as u64)
+    (r.rlim_cur, r.rlim_max)
 }
 
 /// The four latency histograms of a run (ns) plus the whole gather of a step.
@@ -188,7 +188,10 @@ fn wait_err(e: ListenerWaitError) -> Result<(), String> {
 }
 
 fn terminated(node: &Node<ipc::Ipc>) -> bool {
-    matches!(node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest))
+    matches!(
+        node.wait(Duration::ZERO),
+        Err(NodeWaitFailure::TerminationRequest)
+    )
 }
 
 /// The agents that have a commands publisher (by port name).
@@ -305,7 +308,11 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
                 list(&missing)
             ));
         }
-        while cmd_sub.receive().map_err(|e| format!("commands: {e:?}"))?.is_some() {}
+        while cmd_sub
+            .receive()
+            .map_err(|e| format!("commands: {e:?}"))?
+            .is_some()
+        {}
         cmd_listener
             .timed_wait(|_| {}, Duration::from_millis(50))
             .map(|_| ())
@@ -380,9 +387,7 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
             .map_err(|e| format!("step {step}: notifying agents: {e:?}"))?;
 
         let ph1 = Instant::now();
-        let expected: Vec<bool> = (0..n)
-            .map(|k| estimates[k].is_some() && live[k])
-            .collect();
+        let expected: Vec<bool> = (0..n).map(|k| estimates[k].is_some() && live[k]).collect();
         let need = expected.iter().filter(|x| **x).count();
         let mut cmds: Vec<Option<Command>> = vec![None; n];
         let mut got = 0usize;

@@ -1,0 +1,226 @@
+//! Physics-level facts of the realizable-force controller (`control.law = "sailing"`,
+//! issue #8) on short runs with small images, driven step by step like the in-process
+//! runner (world core + one controller per satellite).
+
+use agent::Controller;
+use model::aero;
+use model::frames::{Cartesian, Relative};
+use model::V3;
+use msgs::{Command, Estimate, Peer, Scenario};
+use skywriter_tests::scenario;
+use world::Simulation;
+
+/// Six pixels up to 2.8 km from the image centre, real sails, sailing law.
+const SIX: &str = r#"
+name = "six"
+[image]
+pixels = [[-2800.0, 0.0], [-1400.0, 700.0], [0.0, -700.0], [700.0, 700.0], [1400.0, 0.0], [2100.0, -700.0]]
+[earth]
+gravity = "point"
+[control]
+law = "sailing"
+actuation = "attitude"
+phase = "tracking"
+[control.sailing]
+theta_lift_deg = 32.0
+arc_deg = 45.0
+"#;
+
+/// Steps a scenario to the end; returns the simulation and every command given.
+fn run(s: &Scenario) -> (Simulation, Vec<Vec<Option<Command>>>) {
+    let mut sim = Simulation::new(s).expect("scenario");
+    let mut agents: Vec<Controller> = (0..sim.satellites())
+        .map(|k| Controller::from_scenario(s, k, sim.pixels.clone()))
+        .collect();
+    let mut all = Vec::new();
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        sim.step_with(&cmds);
+        all.push(cmds);
+    }
+    sim.finish();
+    (sim, all)
+}
+
+/// Semimajor axis of a point-mass orbit (vis-viva).
+fn sma(mu: f64, s: &Cartesian) -> f64 {
+    1.0 / (2.0 / s.r.norm() - s.v.norm_squared() / mu)
+}
+
+#[test]
+fn every_commanded_force_lies_on_the_reachable_set() {
+    let s = scenario(SIX, &["sim.duration_h=3"]);
+    let (_, cmds) = run(&s);
+    let c = aero::AeroCoeffs {
+        epsilon: 0.1,
+        eta: 0.1,
+    };
+    let mut n = 0;
+    for c_step in &cmds {
+        for cmd in c_step.iter().flatten() {
+            let att = cmd.attitude;
+            assert!((0.0..=std::f64::consts::FRAC_PI_2 + 1e-12).contains(&att.theta));
+            let on = cmd.k * aero::planar_force(&att, &c);
+            assert!(
+                (cmd.force - on).norm() <= 1e-12 * cmd.k.max(1e-30),
+                "step {}: force {:?} is not k·[p, g cos φ, g sin φ] = {on:?}",
+                cmd.step,
+                cmd.force
+            );
+            assert!(cmd.force.x <= 0.0, "no attitude pushes forward");
+            n += 1;
+        }
+    }
+    assert!(n > 500, "{n} commands");
+}
+
+#[test]
+fn a_pair_needing_out_of_plane_motion_gets_lift_of_the_right_sign_and_phase() {
+    // Two satellites side by side at rest; pixels ±2 km along x: at ψ = 0 the
+    // reference wants ẏ = ω px, so satellite 0 (px = −2 km) must gain −y velocity
+    // relative to the centroid: lift along −e2, at the peak of its error velocity
+    // (inside the arc). Satellite 1 the mirror image.
+    let s = scenario(
+        r#"
+name = "pair"
+[image]
+pixels = [[-2000.0, 0.0], [2000.0, 0.0]]
+[control]
+law = "sailing"
+actuation = "attitude"
+[control.sailing]
+arc_deg = 45.0
+"#,
+        &[],
+    );
+    let sim = Simulation::new(&s).unwrap();
+    let r = 6.4e6 + 350e3;
+    let v = (3.986e14 / r).sqrt();
+    let own = Cartesian::new(V3::new(r, 0.0, 0.0), V3::new(0.0, v, 0.0));
+    for (sat, sign) in [(0usize, -1.0), (1, 1.0)] {
+        let mut ctrl = Controller::from_scenario(&s, sat, sim.pixels.clone());
+        let est = Estimate {
+            step: 0,
+            t: 0.0,
+            sat,
+            own,
+            peers: vec![Peer {
+                sat: 1 - sat,
+                rel: Relative {
+                    p: V3::new(0.0, 0.0, 0.0),
+                    v: V3::zeros(),
+                },
+            }],
+        };
+        let cmd = ctrl.command(&est);
+        let d = ctrl.sailing.last;
+        assert!(d.in_arc, "satellite {sat}: |ė_y| is at its peak");
+        assert!(
+            cmd.force.y * sign > 0.0,
+            "satellite {sat}: lift {:?} has the wrong sign",
+            cmd.force
+        );
+        // The lift is all the attitude gives: |f_y| = k|g(θ_lift)|.
+        let c = ctrl.cfg.coeffs;
+        let gl = aero::g(ctrl.cfg.sailing.theta_lift_deg.to_radians(), &c).abs();
+        assert!((cmd.force.y.abs() - cmd.k * gl).abs() < 0.02 * cmd.k * gl);
+        // Out of phase (error velocity zero, error position at its peak): no lift arc.
+        let mut est2 = est.clone();
+        est2.peers[0].rel.p.y = if sat == 0 { 4000.0 } else { -4000.0 };
+        est2.peers[0].rel.v.y = if sat == 0 { -4000.0 } else { 4000.0 } * ctrl.phase(&est).omega;
+        let cmd2 = ctrl.command(&est2);
+        let d2 = ctrl.sailing.last;
+        assert!(d2.amp_y > 1000.0);
+        assert!(!d2.in_arc, "satellite {sat}: {d2:?}");
+        assert!(cmd2.force.y.abs() < 1e-3 * cmd2.k);
+    }
+}
+
+#[test]
+fn altitude_lost_matches_two_drag_dv_over_n() {
+    // Point-mass gravity: the osculating semimajor axis is exact, da = 2 a² v·f/μ ≈
+    // (2/n) f_x dt for a near-circular orbit. The planned drag (k from the agent's
+    // nominal density, flow along e1) against the true change of a.
+    let s = scenario(SIX, &["sim.duration_h=4"]);
+    let (sim, cmds) = run(&s);
+    let mu = s.earth.mu;
+    let n_sat = sim.satellites();
+    let dt = s.sim.step_s;
+    let mut predicted = 0.0;
+    let mut measured = 0.0;
+    for k in 0..n_sat {
+        // From the first step this satellite has a command to the end.
+        let first = cmds.iter().position(|c| c[k].is_some()).unwrap();
+        let t_first = first as f64 * dt;
+        let s0 = sim
+            .truth
+            .iter()
+            .find(|(t, j, _)| *j == k && (*t - t_first).abs() < 1e-6)
+            .unwrap()
+            .2;
+        let s1 = sim.prop.bodies[k].state;
+        let a0 = sma(mu, &s0);
+        let nn = (mu / (a0 * a0 * a0)).sqrt();
+        let dv: f64 = cmds[first..]
+            .iter()
+            .map(|c| c[k].map(|c| c.force.x).unwrap_or(0.0) * dt)
+            .sum();
+        predicted += 2.0 * dv / nn;
+        measured += sma(mu, &s1) - a0;
+    }
+    let (predicted, measured) = (predicted / n_sat as f64, measured / n_sat as f64);
+    assert!(measured < -1000.0, "drag lowered the orbit: {measured} m");
+    assert!(
+        ((measured - predicted) / predicted).abs() < 0.03,
+        "Δa measured {measured:.0} m vs 2Δv/n {predicted:.0} m"
+    );
+}
+
+#[test]
+fn the_swarm_mean_drag_stays_within_its_budget() {
+    // A 3 km altitude budget: the build phase ends when the centroid has lost it, and
+    // after that the swarm flies the hold level; the whole run loses little more.
+    let s = scenario(
+        SIX,
+        &[
+            "sim.duration_h=8",
+            "control.sailing.budget_km=3.0",
+            "control.sailing.build_tol_m=1.0",
+        ],
+    );
+    let (sim, cmds) = run(&s);
+    let mu = s.earth.mu;
+    let a_start = 6.4e6 + 350e3;
+    let mean_a = |states: Vec<Cartesian>| {
+        states.iter().map(|s| sma(mu, s)).sum::<f64>() / states.len() as f64
+    };
+    let end = mean_a(sim.prop.bodies.iter().map(|b| b.state).collect());
+    let lost_km = (a_start - end) / 1e3;
+    // Mean drag Δv per satellite over the run, and the altitude it buys (2Δv/n).
+    let nn = (mu / (a_start * a_start * a_start)).sqrt();
+    let dv_mean: f64 = cmds
+        .iter()
+        .flat_map(|c| c.iter().flatten())
+        .map(|c| -c.force.x * s.sim.step_s)
+        .sum::<f64>()
+        / sim.satellites() as f64;
+    let budget_dv = 3e3 * nn / 2.0;
+    assert!(lost_km > 2.5, "the budget was spent: {lost_km:.2} km");
+    assert!(lost_km < 3.6, "budget 3 km, lost {lost_km:.2} km");
+    assert!(
+        dv_mean < 1.2 * budget_dv,
+        "mean drag Δv {dv_mean:.2} m/s vs budget {budget_dv:.2} m/s"
+    );
+    // The last hours fly at the hold level: almost no drag.
+    let last: Vec<&Command> = cmds[cmds.len() - 60..]
+        .iter()
+        .flat_map(|c| c.iter().flatten())
+        .collect();
+    let mean_frac = last.iter().map(|c| -c.force.x / c.k).sum::<f64>() / last.len() as f64;
+    assert!(mean_frac < 0.2, "hold drag fraction {mean_frac:.3}");
+}
