@@ -244,13 +244,8 @@ impl Controller {
             };
             let u = match self.cfg.law {
                 ControlLaw::Curvilinear => {
-                    let y = curvilinear::from_relative(r_i, rdot_i, &peer.rel);
-                    let yd = curvilinear::from_relative(r_i, rdot_i, &des);
-                    let w = k_gain * (y - yd);
-                    // sin θ, cos θ of j's position (0, 0, r_i) + ρ, without trigonometry.
-                    let pj = V3::new(peer.rel.p.x, peer.rel.p.y, peer.rel.p.z + r_i);
-                    let rn = pj.norm();
-                    let sc = (pj.y / rn, (pj.x * pj.x + pj.z * pj.z).sqrt() / rn);
+                    let (d, y, sc) = curvilinear::pair_error(r_i, rdot_i, &peer.rel, &des);
+                    let w = k_gain * d;
                     curvilinear::lagrange_accel_sc(&y, sc, &w, r_i)
                 }
                 _ => k_gain * (peer.rel.to_vec6() - des.to_vec6()),

@@ -201,7 +201,7 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
     amps.push(amp_own);
     let swarm_q = quantile(&mut amps, cfg.build_quantile);
     let check = cfg.build_check_steps.max(1);
-    if !ctrl.sailing.built && est.step % check == 0 {
+    if !ctrl.sailing.built && est.step.is_multiple_of(check) {
         let separated = est.peers.len() + 1 == ctrl.cfg.pixels.len();
         let done_amp = separated && swarm_q < cfg.build_tol_m;
         let done_budget = cfg.budget_km > 0.0 && spent_km >= cfg.budget_km;
@@ -249,7 +249,11 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
 
     // Out-of-plane: damping of the error oscillation, saturated (bang-bang when far).
     let ay_want = -2.0 * cfg.y_damping * w * own.v.y;
-    let zsign = if est.step % 2 == 0 { 1.0 } else { -1.0 };
+    let zsign = if est.step.is_multiple_of(2) {
+        1.0
+    } else {
+        -1.0
+    };
     let lifting = building && !continuous && amp_own > cfg.lift_tol_m;
     let in_arc = lifting && own.v.y.abs() >= alpha.cos() * w * amp_own;
     let drag = if in_arc || (building && continuous) {

@@ -79,4 +79,39 @@ fn micro(s: &Scenario) {
         dens * 1e9,
         rhs * 1e9
     );
+    // One step's estimates and one agent's command, on the swarm after deployment.
+    let Ok(mut sim) = world::Simulation::new(s) else {
+        return;
+    };
+    sim.threads = crate::run::threads();
+    while sim.separated().len() < sim.satellites() && !sim.done() {
+        sim.advance();
+    }
+    let reps = 200;
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        black_box(sim.estimates());
+    }
+    let est_t = t0.elapsed().as_secs_f64() / reps as f64;
+    let est = sim.estimates();
+    let Some(e0) = est[0].clone() else {
+        return;
+    };
+    let mut ctrl = agent::Controller::from_scenario(s, 0, sim.pixels.clone());
+    ctrl.command(&e0);
+    let t0 = Instant::now();
+    for _ in 0..reps * 10 {
+        black_box(ctrl.command(black_box(&e0)));
+    }
+    let cmd_t = t0.elapsed().as_secs_f64() / (reps * 10) as f64;
+    let pairs = e0.peers.len().max(1);
+    println!(
+        "per step: estimates of all {} agents {:.0} µs ({:.0} ns per pair, {} threads); one agent's command {:.1} µs ({:.0} ns per pair)",
+        sim.satellites(),
+        est_t * 1e6,
+        est_t * 1e9 / (sim.satellites() * pairs) as f64,
+        sim.threads,
+        cmd_t * 1e6,
+        cmd_t * 1e9 / pairs as f64
+    );
 }

@@ -164,7 +164,31 @@ fn remove(paths: &[PathBuf]) -> usize {
 
 /// Removes run `id`'s iceoryx2 files. Call only when none of its processes is alive.
 pub fn remove_run_files(id: &str) -> usize {
-    remove(&run_files(id))
+    let n = remove(&run_files(id));
+    remove_empty_node_dirs();
+    n
+}
+
+/// Removes node directories under /tmp/iceoryx2/nodes that are empty and older than
+/// 10 s: what a node killed during its creation leaves (a node being created right now
+/// is younger, so concurrent runs are safe).
+pub fn remove_empty_node_dirs() {
+    let Ok(rd) = fs::read_dir(Path::new(IOX_ROOT).join("nodes")) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        let old = e
+            .metadata()
+            .ok()
+            .filter(|m| m.is_dir())
+            .and_then(|m| m.modified().ok())
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age > Duration::from_secs(10));
+        if old && fs::read_dir(&p).is_ok_and(|mut d| d.next().is_none()) {
+            let _ = fs::remove_dir(&p);
+        }
+    }
 }
 
 /// Removes the files of earlier runs whose launcher (pid in the run id) is dead — what
@@ -180,7 +204,9 @@ pub fn sweep_stale() -> usize {
         })
         .map(|(p, _)| p)
         .collect();
-    remove(&stale)
+    let n = remove(&stale);
+    remove_empty_node_dirs();
+    n
 }
 
 fn describe(st: &ExitStatus) -> String {

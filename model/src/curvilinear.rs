@@ -30,6 +30,56 @@ pub fn from_local(p: &V3, pd: &V3, r_i: f64, rdot_i: f64) -> Vector6<f64> {
     Vector6::new(phi, theta, r - r_i, phid, thetad, rdot - rdot_i)
 }
 
+/// Rates and radius part of eq. (13) for a geocentric position/velocity in OSK_i:
+/// (δr, φ̇, θ̇, δṙ) and (sin θ, cos θ), without the angles themselves.
+#[inline]
+fn rates(p: &V3, pd: &V3, r_i: f64, rdot_i: f64) -> ([f64; 4], (f64, f64), f64) {
+    let r = p.norm();
+    let rho_xz2 = p.x * p.x + p.z * p.z;
+    let rho_xz = rho_xz2.sqrt();
+    let rdot = p.dot(pd) / r;
+    let phid = (pd.x * p.z - p.x * pd.z) / rho_xz2;
+    let thetad = (pd.y * r - p.y * rdot) / (r * rho_xz);
+    (
+        [r - r_i, phid, thetad, rdot - rdot_i],
+        (p.y / r, rho_xz / r),
+        rho_xz,
+    )
+}
+
+/// The curvilinear error d = y − y_des of a pair (method 2 for both the actual and the
+/// desired relative state) and the actual state's rates, computed with one atan2 per
+/// angle: φ − φ_des = atan2(x z_d − z x_d, z z_d + x x_d) and
+/// θ − θ_des = atan2(y ρ_d − y_d ρ, ρ ρ_d + y y_d), ρ = √(x² + z²) (angle-difference
+/// identities of eq. 13). Returns (d, y with φ = θ = 0 — only its rates and δr are
+/// meaningful — and (sin θ, cos θ) of the actual point) for [`lagrange_accel_sc`].
+#[inline]
+pub fn pair_error(
+    r_i: f64,
+    rdot_i: f64,
+    rel: &Relative,
+    des: &Relative,
+) -> (Vector6<f64>, Vector6<f64>, (f64, f64)) {
+    let up = V3::new(0.0, 0.0, r_i);
+    let upd = V3::new(0.0, 0.0, rdot_i);
+    let (p, pd) = (up + rel.p, upd + rel.v);
+    let (q, qd) = (up + des.p, upd + des.v);
+    let (a, sc, rho_a) = rates(&p, &pd, r_i, rdot_i);
+    let (b, _, rho_b) = rates(&q, &qd, r_i, rdot_i);
+    let dphi = (p.x * q.z - p.z * q.x).atan2(p.z * q.z + p.x * q.x);
+    let dtheta = (p.y * rho_b - q.y * rho_a).atan2(rho_a * rho_b + p.y * q.y);
+    let d = Vector6::new(
+        dphi,
+        dtheta,
+        a[0] - b[0],
+        a[1] - b[1],
+        a[2] - b[2],
+        a[3] - b[3],
+    );
+    let y = Vector6::new(0.0, 0.0, a[0], a[1], a[2], a[3]);
+    (d, y, sc)
+}
+
 /// Eq. (16) and its time derivative: the geocentric position and rotating-frame
 /// velocity in OSK_i of the point with curvilinear state y, for |r_i| = r_i and
 /// d|r_i|/dt = rdot_i: p = (δr + r_i)(cos θ sin φ, sin θ, cos θ cos φ).
@@ -170,6 +220,29 @@ mod tests {
                 let scale = if k == 2 || k == 5 { 1.0 } else { 1.0 / r_i };
                 prop_assert!((m1[k] - m2[k]).abs() < 1e-7 * scale.max(1e-7), "k={k} {} {}", m1[k], m2[k]);
             }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn pair_error_is_the_difference_of_the_states(
+            x in -8e3f64..8e3, y in -8e3f64..8e3, z in -8e3f64..8e3,
+            dx in -8e3f64..8e3, dy in -8e3f64..8e3, dz in -8e3f64..8e3,
+            vx in -8.0f64..8.0, vy in -8.0f64..8.0, vz in -8.0f64..8.0, rdot in -30.0f64..30.0) {
+            let ri = 6.75e6;
+            let rel = Relative { p: V3::new(x, y, z), v: V3::new(vx, vy, vz) };
+            let des = Relative { p: V3::new(dx, dy, dz), v: V3::new(vz, vx, vy) };
+            let (d, yy, (st, ct)) = pair_error(ri, rdot, &rel, &des);
+            let full = from_relative(ri, rdot, &rel);
+            let want = full - from_relative(ri, rdot, &des);
+            for k in 0..6 {
+                let scale = if k == 2 || k == 5 { 1.0 } else { 1e-6 };
+                prop_assert!((d[k] - want[k]).abs() < 1e-9 * scale, "k={k}: {} vs {}", d[k], want[k]);
+            }
+            for k in 2..6 {
+                prop_assert!((yy[k] - full[k]).abs() <= 1e-12 * full[k].abs().max(1e-9));
+            }
+            prop_assert!((st - full[1].sin()).abs() < 1e-15 && (ct - full[1].cos()).abs() < 1e-15);
         }
     }
 

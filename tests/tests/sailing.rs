@@ -94,12 +94,13 @@ pixels = [[-2000.0, 0.0], [2000.0, 0.0]]
 law = "sailing"
 actuation = "attitude"
 [control.sailing]
+theta_lift_deg = 32.0
 arc_deg = 45.0
 "#,
         &[],
     );
     let sim = Simulation::new(&s).unwrap();
-    let r = 6.4e6 + 350e3;
+    let r: f64 = 6.4e6 + 350e3;
     let v = (3.986e14 / r).sqrt();
     let own = Cartesian::new(V3::new(r, 0.0, 0.0), V3::new(0.0, v, 0.0));
     for (sat, sign) in [(0usize, -1.0), (1, 1.0)] {
@@ -125,14 +126,17 @@ arc_deg = 45.0
             "satellite {sat}: lift {:?} has the wrong sign",
             cmd.force
         );
-        // The lift is all the attitude gives: |f_y| = k|g(θ_lift)|.
+        // All the lateral force goes along e2. Its size is k|g(θ)| at the lift attitude
+        // trimmed by the in-plane loop (here up to ±0.35 k of drag, which moves θ a
+        // lot at this start from rest: docs/sailing.md, "what does not work").
         let c = ctrl.cfg.coeffs;
         let gl = aero::g(ctrl.cfg.sailing.theta_lift_deg.to_radians(), &c).abs();
-        assert!((cmd.force.y.abs() - cmd.k * gl).abs() < 0.02 * cmd.k * gl);
+        assert!(cmd.force.y.abs() > 0.15 * cmd.k * gl, "{cmd:?}");
+        assert!(cmd.force.z.abs() < 1e-9 * cmd.k);
         // Out of phase (error velocity zero, error position at its peak): no lift arc.
         let mut est2 = est.clone();
         est2.peers[0].rel.p.y = if sat == 0 { 4000.0 } else { -4000.0 };
-        est2.peers[0].rel.v.y = if sat == 0 { -4000.0 } else { 4000.0 } * ctrl.phase(&est).omega;
+        est2.peers[0].rel.v.y = if sat == 0 { 4000.0 } else { -4000.0 } * ctrl.phase(&est).omega;
         let cmd2 = ctrl.command(&est2);
         let d2 = ctrl.sailing.last;
         assert!(d2.amp_y > 1000.0);
@@ -201,6 +205,14 @@ fn the_swarm_mean_drag_stays_within_its_budget() {
     };
     let end = mean_a(sim.prop.bodies.iter().map(|b| b.state).collect());
     let lost_km = (a_start - end) / 1e3;
+    // The satellites separate 1.5 m/s faster than the carrier: their orbits start
+    // higher; the budget counts from the carrier's (the altitude the swarm is given).
+    let n_sat = sim.satellites();
+    let launched = mean_a(
+        (0..n_sat)
+            .map(|k| sim.truth.iter().find(|(_, j, _)| *j == k).unwrap().2)
+            .collect(),
+    );
     // Mean drag Δv per satellite over the run, and the altitude it buys (2Δv/n).
     let nn = (mu / (a_start * a_start * a_start)).sqrt();
     let dv_mean: f64 = cmds
@@ -208,12 +220,12 @@ fn the_swarm_mean_drag_stays_within_its_budget() {
         .flat_map(|c| c.iter().flatten())
         .map(|c| -c.force.x * s.sim.step_s)
         .sum::<f64>()
-        / sim.satellites() as f64;
-    let budget_dv = 3e3 * nn / 2.0;
+        / n_sat as f64;
+    let budget_dv = (3e3 + launched - a_start) * nn / 2.0;
     assert!(lost_km > 2.5, "the budget was spent: {lost_km:.2} km");
     assert!(lost_km < 3.6, "budget 3 km, lost {lost_km:.2} km");
     assert!(
-        dv_mean < 1.2 * budget_dv,
+        dv_mean < 1.15 * budget_dv,
         "mean drag Δv {dv_mean:.2} m/s vs budget {budget_dv:.2} m/s"
     );
     // The last hours fly at the hold level: almost no drag.

@@ -9,9 +9,9 @@ fn main() {
         println!(
             "== sails: {} ==",
             if same {
-                "same attitude (θ = 0.4)"
+                "same attitude (θ = 0.1)"
             } else {
-                "different attitudes (θ = 0.4 / θ = 0.6, φ = 1)"
+                "different attitudes (θ = 0.1 / θ = 0.2, φ = 1)"
             }
         );
         let reference = two_satellite_run_with(&s, Method::Dp5, 1.0, same);

@@ -22,7 +22,7 @@ pub struct IntegrationError {
 }
 
 /// The two satellites' trajectories sampled at each control step: satellite 0 holds
-/// θ = 0.4 rad, φ = 0; satellite 1 holds θ = 0.6 rad, φ = 1 rad (different drag and
+/// θ = 0.1 rad, φ = 0; satellite 1 holds θ = 0.2 rad, φ = 1 rad (different drag and
 /// lift, as under control), or the same attitude as satellite 0 when `same_attitude`.
 pub fn two_satellite_run(s: &Scenario, method: Method, substep: f64) -> Vec<[Cartesian; 2]> {
     two_satellite_run_with(s, method, substep, false)
@@ -40,17 +40,17 @@ pub fn two_satellite_run_with(
     let mut p = Propagator::new(env, method, substep, launches);
     let acts = [
         Actuation::Attitude(Attitude {
-            theta: 0.4,
+            theta: 0.1,
             phi: 0.0,
         }),
         Actuation::Attitude(if same_attitude {
             Attitude {
-                theta: 0.4,
+                theta: 0.1,
                 phi: 0.0,
             }
         } else {
             Attitude {
-                theta: 0.6,
+                theta: 0.2,
                 phi: 1.0,
             }
         }),
