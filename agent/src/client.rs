@@ -5,7 +5,9 @@
 //! agent sits in `epoll_wait`), drains the estimates subscriber after every wake-up and
 //! before every wait, answers each new step that carries an estimate for it, and
 //! exits on the world's end event, on SIGTERM/SIGINT, or — checked on every idle
-//! timeout of [`AGENT_IDLE_CHECK`] — when the world process is gone.
+//! timeout of [`AGENT_IDLE_CHECK`] — when the world process is gone. A `delay` entry
+//! of the scenario's `[[faults]]` for this satellite makes it answer `delay_ms` late
+//! while the step's simulated time is in the window ([`Scenario::delay_ms_at`]).
 
 use crate::Controller;
 use iceoryx2::prelude::*;
@@ -43,26 +45,11 @@ pub enum AgentEnd {
     TestExit,
 }
 
-/// Is process `pid` alive (exists and is no zombie)?
-fn pid_alive(pid: u32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(s) => {
-            // "pid (comm) S ...": the state follows the last ')'.
-            let st = s
-                .rsplit(')')
-                .next()
-                .and_then(|t| t.trim_start().chars().next());
-            !matches!(st, Some('Z') | Some('X') | None)
-        }
-        Err(_) => false,
-    }
-}
-
 /// The world's state as seen through the estimates publisher: None when there is no
 /// publisher, else whether its node is alive.
 fn world_alive(est: &ipc::EstimatesService, cfg: &Config, pid: Option<u32>) -> Option<bool> {
     if let Some(pid) = pid {
-        return Some(pid_alive(pid));
+        return Some(msgs::ipc::pid_alive(pid));
     }
     let mut ids = Vec::new();
     est.dynamic_config().list_publishers(|d| {
@@ -153,6 +140,12 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
                 return Ok(AgentEnd::TestExit);
             }
             let Some(e) = est_i else { continue };
+            // A `delay` fault of the scenario: answer this step `delay_ms` late (the
+            // world has moved on by then and discards the answer as late).
+            let delay_ms = s.delay_ms_at(sat, h.t);
+            if delay_ms > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(delay_ms / 1000.0));
+            }
             let c = ctrl.command(&e);
             let mut m = CommandMsg::from_command(&c);
             m.t_world_send_ns = h.t_send_ns;

@@ -6,6 +6,7 @@
 pub mod client;
 pub mod controller;
 pub mod mapping;
+pub mod noop;
 pub mod sailing;
 
 pub use controller::Controller;

@@ -26,9 +26,8 @@ pub fn study(path: &Path, sets: &[String], repeat: usize, threads: usize) -> Res
         let wall = t0.elapsed().as_secs_f64();
         walls.push(wall);
         println!(
-            "run {k}: wall {wall:.3} s  (estimates {:.3}, control {:.3}, metrics+record {:.3}, propagation {:.3}); {} steps, {:.0} steps/s",
-            tm.estimates,
-            tm.control,
+            "run {k}: wall {wall:.3} s  (agents: estimates + control {:.3}, metrics+record {:.3}, propagation {:.3}); {} steps, {:.0} steps/s",
+            tm.agents,
             tm.record,
             tm.propagate,
             sim.step,

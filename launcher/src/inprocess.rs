@@ -3,7 +3,7 @@
 //! independent, so the result does not depend on the thread count.
 
 use agent::Controller;
-use msgs::{Command, Estimate, Scenario};
+use msgs::{Command, Scenario};
 use world::Simulation;
 
 /// Progress callback: (steps done, steps total, fraction of pixels in place).
@@ -13,10 +13,9 @@ pub type Progress<'a> = &'a mut dyn FnMut(u64, u64, f64);
 /// physics).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Timings {
-    /// Navigation estimates (relative states of all pairs).
-    pub estimates: f64,
-    /// All agents' controllers.
-    pub control: f64,
+    /// Every agent's navigation estimate (relative states of all pairs) and command,
+    /// computed together per agent on the worker threads.
+    pub agents: f64,
     /// Metrics and recording.
     pub record: f64,
     /// Propagation of the truth (gravity, density, aerodynamics, integration).
@@ -43,19 +42,16 @@ pub fn run_timed(
     let mut tm = Timings::default();
     while !sim.done() {
         let t0 = Instant::now();
-        let est = sim.estimates();
+        let cmds = step_commands(&sim, &mut agents, threads);
         let t1 = Instant::now();
-        let cmds = commands(&mut agents, &est, threads);
-        let t2 = Instant::now();
         sim.apply(&cmds);
         sim.record();
-        let t3 = Instant::now();
+        let t2 = Instant::now();
         sim.advance();
-        let t4 = Instant::now();
-        tm.estimates += (t1 - t0).as_secs_f64();
-        tm.control += (t2 - t1).as_secs_f64();
-        tm.record += (t3 - t2).as_secs_f64();
-        tm.propagate += (t4 - t3).as_secs_f64();
+        let t3 = Instant::now();
+        tm.agents += (t1 - t0).as_secs_f64();
+        tm.record += (t2 - t1).as_secs_f64();
+        tm.propagate += (t3 - t2).as_secs_f64();
         let frac = sim
             .records
             .last()
@@ -67,23 +63,24 @@ pub fn run_timed(
     Ok((sim, tm))
 }
 
-/// Every agent with an estimate computes its command.
-pub fn commands(
+/// This step's commands: each separated satellite's agent gets its estimate
+/// (`Simulation::estimate_of`, exactly what the world process publishes) and answers,
+/// estimate and command in one task per agent (one parallel region per step).
+pub fn step_commands(
+    sim: &Simulation,
     agents: &mut [Controller],
-    est: &[Option<Estimate>],
     threads: usize,
 ) -> Vec<Option<Command>> {
+    let live = sim.separated();
+    let one = |(i, a): (usize, &mut Controller)| -> Option<Command> {
+        if !sim.prop.bodies[i].separated {
+            return None;
+        }
+        Some(a.command(&sim.estimate_of(i, &live)))
+    };
     if threads <= 1 {
-        return agents
-            .iter_mut()
-            .zip(est)
-            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-            .collect();
+        return agents.iter_mut().enumerate().map(one).collect();
     }
     use rayon::prelude::*;
-    agents
-        .par_iter_mut()
-        .zip(est.par_iter())
-        .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-        .collect()
+    agents.par_iter_mut().enumerate().map(one).collect()
 }

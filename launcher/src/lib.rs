@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod check;
 pub mod inprocess;
+pub mod latency;
 pub mod processes;
 pub mod report;
 pub mod run;

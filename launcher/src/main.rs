@@ -73,6 +73,12 @@ enum Cmd {
         #[command(subcommand)]
         what: BenchCmd,
     },
+    /// Internal: the peer process of `skywriter bench latency`'s baselines.
+    #[command(hide = true)]
+    BenchPeer {
+        #[command(subcommand)]
+        what: PeerCmd,
+    },
     /// Validate a scenario and print what would run, without running it.
     Check {
         scenario: PathBuf,
@@ -97,6 +103,53 @@ enum BenchCmd {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Messaging latency of the processes mode's lockstep protocol (no physics) against
+    /// bare iceoryx2 and Unix-socket ping-pongs, on this machine.
+    Latency {
+        /// Number(s) of agents, comma-separated (a sweep), e.g. 1,8,64,256.
+        #[arg(long, default_value = "1")]
+        agents: String,
+        /// Recorded steps per measurement.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Warm-up steps, not recorded.
+        #[arg(long, default_value_t = 200)]
+        warmup: u64,
+        /// Estimates sample size(s), comma-separated: BYTES, `row` (56·N) or `full`
+        /// (56·N², what the real protocol sends).
+        #[arg(long, default_value = "row")]
+        payload: String,
+        /// Output directory (latency.json, latency.png, one subdirectory per protocol run).
+        #[arg(long, default_value = "runs/latency")]
+        out: PathBuf,
+        /// Skip the bare iceoryx2 and socket baselines.
+        #[arg(long)]
+        no_baselines: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum PeerCmd {
+    /// iceoryx2 pub/sub pong (blocking on a listener, or busy-polling with --poll).
+    Iox {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        payload: usize,
+        #[arg(long)]
+        poll: bool,
+    },
+    /// Unix-domain socket pong.
+    Uds {
+        #[arg(long)]
+        path: PathBuf,
+        #[arg(long)]
+        payload: usize,
+    },
+}
+
+fn parse_list<T>(s: &str, f: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
+    s.split(',').map(|x| f(x.trim())).collect()
 }
 
 /// `SAT:STEP` of `--agent-exit`.
@@ -145,6 +198,41 @@ fn main() -> ExitCode {
             repeat,
             threads.unwrap_or_else(run::threads),
         ),
+        Cmd::Bench {
+            what:
+                BenchCmd::Latency {
+                    agents,
+                    steps,
+                    warmup,
+                    payload,
+                    out,
+                    no_baselines,
+                },
+        } => parse_list(&agents, |x| {
+            x.parse::<usize>()
+                .ok()
+                .filter(|n| *n >= 1)
+                .ok_or_else(|| format!("--agents {x:?}: expected a positive number"))
+        })
+        .and_then(|agents| {
+            let payloads = parse_list(&payload, launcher::latency::Payload::parse)?;
+            launcher::latency::run(&launcher::latency::LatencyArgs {
+                agents,
+                payloads,
+                steps,
+                warmup,
+                out,
+                no_baselines,
+            })
+        }),
+        Cmd::BenchPeer { what } => match what {
+            PeerCmd::Iox {
+                run_id,
+                payload,
+                poll,
+            } => launcher::latency::peer_iox(&run_id, payload, !poll),
+            PeerCmd::Uds { path, payload } => launcher::latency::peer_uds(&path, payload),
+        },
         Cmd::Run {
             scenario,
             in_process,

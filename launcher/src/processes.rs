@@ -10,8 +10,17 @@
 //! then ended (SIGTERM, then SIGKILL after a grace period) and reaped, and the run's
 //! iceoryx2 files (prefix `<run id>_`) are removed, as are those of earlier runs whose
 //! launcher is dead.
+//!
+//! Faults (`[[faults]]` of the scenario): the world decides *when* (at the boundary of
+//! the fault's simulated step) and prints `fault <op> <sat> <step>` on its stdout; the
+//! launcher carries it out — `kill`: SIGKILL (the agent's wait task reaps it),
+//! `stop`/`cont`: SIGSTOP/SIGCONT, `restart`: start `skywriter-agent --sat K` again with
+//! the same names — and answers `ok` or `err <why>` on the world's stdin; the world
+//! waits for that answer, so a fault always lands on the same step. `delay` needs no
+//! launcher: the agent reads its delay windows from the scenario.
 
 use crate::run::Progress;
+pub use msgs::ipc::pid_alive;
 use msgs::ipc::RunId;
 use msgs::Scenario;
 use serde_json::Value;
@@ -19,7 +28,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::process::{Child, Command};
 use tokio::task::JoinSet;
 
@@ -76,20 +85,6 @@ pub fn find_exe(name: &str) -> Result<PathBuf, String> {
             .map(|p| p.display().to_string())
             .unwrap_or_else(|_| "this executable".into())
     ))
-}
-
-/// Is process `pid` alive (exists and is no zombie)?
-pub fn pid_alive(pid: u32) -> bool {
-    match fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(s) => {
-            let st = s
-                .rsplit(')')
-                .next()
-                .and_then(|t| t.trim_start().chars().next());
-            !matches!(st, Some('Z') | Some('X') | None)
-        }
-        Err(_) => false,
-    }
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -227,11 +222,18 @@ fn tail(path: &Path, lines: usize) -> String {
     v[from..].join("\n")
 }
 
-fn spawn(cmd: &mut Command, what: &str) -> Result<Child, String> {
+/// Starts a child that dies with the launcher (PDEATHSIG). `own_group`: in a process
+/// group of its own (agents: a SIGSTOPped agent in the launcher's group would get
+/// SIGHUP from the kernel when that group becomes orphaned, e.g. when the shell that
+/// started a background launcher exits; the launcher forwards SIGINT/SIGTERM anyway).
+fn spawn(cmd: &mut Command, what: &str, own_group: bool) -> Result<Child, String> {
     let parent = std::process::id() as libc::pid_t;
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
         cmd.pre_exec(move || {
+            if own_group {
+                libc::setpgid(0, 0);
+            }
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong);
             // The launcher may have died between fork and prctl.
             if libc::getppid() != parent {
@@ -257,7 +259,8 @@ fn signal(pid: Option<u32>, sig: libc::c_int) {
 /// Who ended and how.
 enum Event {
     World(std::io::Result<ExitStatus>),
-    Agent(usize, std::io::Result<ExitStatus>),
+    /// Agent K of generation G (0 = first start, +1 per restart) ended.
+    Agent(usize, u32, std::io::Result<ExitStatus>),
     Signal(&'static str),
 }
 
@@ -285,6 +288,8 @@ async fn run_async(
 ) -> Result<ProcResult, String> {
     let t0 = Instant::now();
     let n = s.satellites().map_err(|e| e.to_string())?;
+    s.fault_schedule(n)?;
+    let fault_control = !s.faults.is_empty();
     let run_id = match &opts.run_id {
         Some(r) => RunId::new(r)?,
         None => RunId::fresh(),
@@ -330,18 +335,25 @@ async fn run_async(
                 .to_string(),
         )
         .arg("--progress")
-        .stdin(Stdio::null())
+        .stdin(if fault_control {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
         .stdout(Stdio::piped())
         .stderr(wl);
-    let mut world = spawn(&mut wcmd, "skywriter-world")?;
+    if fault_control {
+        wcmd.arg("--fault-control");
+    }
+    let mut world = spawn(&mut wcmd, "skywriter-world", false)?;
+    let mut world_stdin = world.stdin.take();
     let world_pid = world.id();
     let mut agent_pids: Vec<Option<u32>> = vec![None; n];
     let mut set: JoinSet<Event> = JoinSet::new();
     let stdout = world.stdout.take();
     set.spawn(async move { Event::World(world.wait().await) });
 
-    let mut failure: Option<String> = None;
-    for (k, slot) in agent_pids.iter_mut().enumerate() {
+    let agent_cmd = |k: usize| -> Result<Command, String> {
         let mut c = Command::new(&agent_exe);
         c.arg("--sat")
             .arg(k.to_string())
@@ -360,10 +372,20 @@ async fn run_async(
                 c.arg("--exit-at-step").arg(step.to_string());
             }
         }
-        match spawn(&mut c, &format!("skywriter-agent --sat {k}")) {
+        Ok(c)
+    };
+    // Per agent: generation (restarts), and whether it was killed on purpose.
+    let mut gen = vec![0u32; n];
+    let mut killed = vec![false; n];
+    let mut stopped = vec![false; n];
+    let mut failure: Option<String> = None;
+    for (k, slot) in agent_pids.iter_mut().enumerate() {
+        match agent_cmd(k)
+            .and_then(|mut c| spawn(&mut c, &format!("skywriter-agent --sat {k}"), true))
+        {
             Ok(mut child) => {
                 *slot = child.id();
-                set.spawn(async move { Event::Agent(k, child.wait().await) });
+                set.spawn(async move { Event::Agent(k, 0, child.wait().await) });
             }
             Err(e) => {
                 failure = Some(e);
@@ -400,6 +422,61 @@ async fn run_async(
                             ["progress", d, t, frac] => {
                                 if let (Ok(d), Ok(t), Ok(frac)) = (d.parse(), t.parse(), frac.parse()) {
                                     p.update(d, t, frac);
+                                }
+                            }
+                            ["fault", op, sat, step] => {
+                                let answer = match sat.parse::<usize>() {
+                                    Ok(k) if k < n => {
+                                        match *op {
+                                            "kill" => match agent_pids[k] {
+                                                Some(pid) if !killed[k] => {
+                                                    killed[k] = true;
+                                                    stopped[k] = false;
+                                                    signal(Some(pid), libc::SIGKILL);
+                                                    "ok".to_string()
+                                                }
+                                                _ => format!("err agent {k} is not running"),
+                                            },
+                                            "stop" | "cont" => match agent_pids[k] {
+                                                Some(pid) if !killed[k] => {
+                                                    let stop = *op == "stop";
+                                                    stopped[k] = stop;
+                                                    signal(Some(pid), if stop { libc::SIGSTOP } else { libc::SIGCONT });
+                                                    "ok".to_string()
+                                                }
+                                                _ => format!("err agent {k} is not running"),
+                                            },
+                                            "restart" if !killed[k] => {
+                                                format!("err agent {k} is running (restart needs a kill first)")
+                                            }
+                                            "restart" => {
+                                                match agent_cmd(k).and_then(|mut c| spawn(&mut c, &format!("skywriter-agent --sat {k} (restart)"), true)) {
+                                                    Ok(mut child) => {
+                                                        gen[k] += 1;
+                                                        killed[k] = false;
+                                                        agent_pids[k] = child.id();
+                                                        agents_left += 1;
+                                                        let g = gen[k];
+                                                        set.spawn(async move { Event::Agent(k, g, child.wait().await) });
+                                                        "ok".to_string()
+                                                    }
+                                                    Err(e) => format!("err {e}"),
+                                                }
+                                            }
+                                            _ => format!("err unknown fault {op}"),
+                                        }
+                                    }
+                                    _ => format!("err bad satellite {sat}"),
+                                };
+                                p.line(&format!(
+                                    "[{:.2} s] step {step}: {op} agent {sat}: {answer}",
+                                    t0.elapsed().as_secs_f64()
+                                ));
+                                if let Some(w) = world_stdin.as_mut() {
+                                    let msg = format!("{answer}\n");
+                                    if w.write_all(msg.as_bytes()).await.is_err() || w.flush().await.is_err() {
+                                        world_stdin = None;
+                                    }
                                 }
                             }
                             ["ready", secs] => {
@@ -452,9 +529,17 @@ async fn run_async(
                     Err(e) => failure = Some(format!("skywriter-world: cannot wait: {e}")),
                 }
             }
-            Event::Agent(k, st) => {
-                agent_pids[k] = None;
+            Event::Agent(k, g, st) => {
                 agents_left -= 1;
+                if g != gen[k] {
+                    // An earlier generation (killed, then restarted): reaped now.
+                    continue;
+                }
+                agent_pids[k] = None;
+                if killed[k] {
+                    // Killed by a fault: reaped, not a failure.
+                    continue;
+                }
                 // An agent ends normally (status 0) on the world's end event, which
                 // can overtake the world's own exit; anything else during the run is a
                 // failure.
@@ -488,9 +573,14 @@ async fn run_async(
     if !world_done {
         signal(world_pid, libc::SIGTERM);
     }
-    for pid in &agent_pids {
+    for (k, pid) in agent_pids.iter().enumerate() {
+        if stopped[k] {
+            // A stopped agent would not see the SIGTERM before the SIGKILL.
+            signal(*pid, libc::SIGCONT);
+        }
         signal(*pid, libc::SIGTERM);
     }
+    drop(world_stdin);
     let kill_at = tokio::time::Instant::now() + GRACE;
     let mut killed = false;
     loop {
@@ -509,7 +599,11 @@ async fn run_async(
         };
         match j {
             Some(Ok(Event::World(_))) => world_done = true,
-            Some(Ok(Event::Agent(k, _))) => agent_pids[k] = None,
+            Some(Ok(Event::Agent(k, g, _))) => {
+                if g == gen[k] {
+                    agent_pids[k] = None;
+                }
+            }
             Some(_) => {}
             None => break,
         }

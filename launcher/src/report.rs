@@ -21,6 +21,7 @@
 
 mod anim;
 mod data;
+mod latency;
 mod plots;
 
 use plotters::coord::Shift;
@@ -41,7 +42,7 @@ pub struct ReportOptions {
 }
 
 /// Registers the embedded font for the family names plotters may ask for (once).
-fn ensure_font() -> Result<(), String> {
+pub(crate) fn ensure_font() -> Result<(), String> {
     static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     DONE.get_or_init(|| {
         for family in ["sans-serif", "serif", "monospace"] {
@@ -186,6 +187,18 @@ pub fn draw_all(dir: &Path, opts: &ReportOptions) -> Result<Vec<PathBuf>, String
         Plot::InPlace,
     ] {
         emit(dir, plot, &ctx, opts.svg, &mut written)?;
+    }
+    let lat_csv = dir.join("latency.csv");
+    if lat_csv.is_file() {
+        let hist = latency::load(&lat_csv)?;
+        let png = dir.join("latency.png");
+        let title = format!("{} — world↔agent messaging latency", ctx.name);
+        guarded(&png, || {
+            let root = BitMapBackend::new(&png, (1200, 700)).into_drawing_area();
+            latency::draw(&root, &title, &hist)?;
+            root.present().map_err(plots::er)
+        })?;
+        written.push(png);
     }
     if let Some(frames) = frames
         .as_ref()

@@ -582,6 +582,21 @@ pub fn agent_index(port: &str) -> Option<usize> {
     port.strip_prefix("agent-")?.parse().ok()
 }
 
+/// Is process `pid` alive (exists and is not a zombie)? Reads `/proc/<pid>/stat`: the
+/// state letter follows the last ')' of "pid (comm) S ...".
+pub fn pid_alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => {
+            let st = s
+                .rsplit(')')
+                .next()
+                .and_then(|t| t.trim_start().chars().next());
+            !matches!(st, Some('Z') | Some('X') | None)
+        }
+        Err(_) => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

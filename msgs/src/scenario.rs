@@ -912,3 +912,155 @@ mod tests {
         assert_eq!(s.satellites().unwrap(), 3);
     }
 }
+
+/// What the world does at a step boundary for a `[[faults]]` entry (the processes
+/// mode): `Kill`, `Stop`, `Cont` (end of a stop) and `Restart` are carried out by the
+/// launcher; `DelayStart`/`DelayEnd` only mark the window (the agent itself answers
+/// late, see [`Scenario::delay_ms_at`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaultOp {
+    Kill,
+    Stop,
+    Cont,
+    Restart,
+    DelayStart,
+    DelayEnd,
+}
+
+impl FaultOp {
+    /// The word used in logs, summary.json and the world↔launcher lines.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FaultOp::Kill => "kill",
+            FaultOp::Stop => "stop",
+            FaultOp::Cont => "cont",
+            FaultOp::Restart => "restart",
+            FaultOp::DelayStart => "delay",
+            FaultOp::DelayEnd => "delay_end",
+        }
+    }
+}
+
+/// One scheduled fault operation: at control step `step`, on satellite `sat`;
+/// `fault` is the index of its `[[faults]]` entry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaultEvent {
+    pub step: u64,
+    pub sat: usize,
+    pub op: FaultOp,
+    pub fault: usize,
+}
+
+impl Scenario {
+    /// The first control step at or after simulated time `h` hours.
+    fn step_at(&self, h: f64) -> u64 {
+        let x = h * 3600.0 / self.sim.step_s;
+        (x - 1e-9).ceil().max(0.0) as u64
+    }
+
+    /// The `[[faults]]` as step-boundary operations, sorted by step (stable: in file
+    /// order within a step; a stop's end and a delay's end come at the first step at or
+    /// after `at_h + duration_h`). Errors for a satellite index ≥ `n`, a negative or
+    /// non-finite time, a stop or delay without a positive `duration_h`, a delay without
+    /// a positive `delay_ms`.
+    pub fn fault_schedule(&self, n: usize) -> Result<Vec<FaultEvent>, String> {
+        let mut v = Vec::new();
+        for (i, f) in self.faults.iter().enumerate() {
+            let what = format!("faults[{i}] ({:?} sat {} at {} h)", f.action, f.sat, f.at_h);
+            if f.sat >= n {
+                return Err(format!(
+                    "{what}: sat must be below the number of satellites, {n}"
+                ));
+            }
+            if !(f.at_h.is_finite() && f.at_h >= 0.0) {
+                return Err(format!("{what}: at_h must be zero or positive"));
+            }
+            let dur = || match f.duration_h {
+                Some(d) if d.is_finite() && d > 0.0 => Ok(d),
+                _ => Err(format!("{what}: needs a positive duration_h")),
+            };
+            let at = self.step_at(f.at_h);
+            let ev = |step, op| FaultEvent {
+                step,
+                sat: f.sat,
+                op,
+                fault: i,
+            };
+            match f.action {
+                FaultAction::Kill => v.push(ev(at, FaultOp::Kill)),
+                FaultAction::Restart => v.push(ev(at, FaultOp::Restart)),
+                FaultAction::Stop => {
+                    let d = dur()?;
+                    v.push(ev(at, FaultOp::Stop));
+                    v.push(ev(self.step_at(f.at_h + d).max(at + 1), FaultOp::Cont));
+                }
+                FaultAction::Delay => {
+                    let d = dur()?;
+                    if !f.delay_ms.is_some_and(|x| x.is_finite() && x > 0.0) {
+                        return Err(format!("{what}: needs a positive delay_ms"));
+                    }
+                    v.push(ev(at, FaultOp::DelayStart));
+                    v.push(ev(self.step_at(f.at_h + d).max(at + 1), FaultOp::DelayEnd));
+                }
+            }
+        }
+        v.sort_by_key(|e| e.step);
+        Ok(v)
+    }
+
+    /// How late (ms) agent `sat` answers the step at simulated time `t_s` (s since the
+    /// start): the largest `delay_ms` of its delay faults whose window contains the
+    /// step, 0 outside every window.
+    pub fn delay_ms_at(&self, sat: usize, t_s: f64) -> f64 {
+        let step = (t_s / self.sim.step_s).round() as u64;
+        self.faults
+            .iter()
+            .filter(|f| f.sat == sat && f.action == FaultAction::Delay)
+            .filter_map(|f| {
+                let d = f.duration_h?;
+                let from = self.step_at(f.at_h);
+                let to = self.step_at(f.at_h + d).max(from + 1);
+                (step >= from && step < to).then_some(f.delay_ms.unwrap_or(0.0))
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod fault_tests {
+    use super::*;
+
+    #[test]
+    fn fault_schedule_and_delay_windows() {
+        let mut s = Scenario::from_file(
+            std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../scenarios/ipm-350km-faults.toml"
+            )),
+            &[],
+        )
+        .unwrap();
+        let v = s.fault_schedule(58).unwrap();
+        let ops: Vec<(u64, usize, FaultOp)> = v.iter().map(|e| (e.step, e.sat, e.op)).collect();
+        assert_eq!(
+            ops,
+            vec![
+                (300, 5, FaultOp::Kill),
+                (300, 17, FaultOp::Kill),
+                (300, 40, FaultOp::Kill),
+                (480, 23, FaultOp::Stop),
+                (540, 23, FaultOp::Cont),
+                (600, 17, FaultOp::Restart),
+                (720, 31, FaultOp::DelayStart),
+                (840, 31, FaultOp::DelayEnd),
+            ]
+        );
+        assert_eq!(s.delay_ms_at(31, 12.0 * 3600.0), 600.0);
+        assert_eq!(s.delay_ms_at(31, 14.0 * 3600.0 - 60.0), 600.0);
+        assert_eq!(s.delay_ms_at(31, 14.0 * 3600.0), 0.0);
+        assert_eq!(s.delay_ms_at(30, 13.0 * 3600.0), 0.0);
+        assert!(s.fault_schedule(40).is_err());
+        s.faults[3].duration_h = None;
+        assert!(s.fault_schedule(58).is_err());
+    }
+}

@@ -165,6 +165,7 @@ fn matches_orekit_two_body_and_j2() {
             Method::Dp5,
             5.0,
         );
+        // Measured: 0.46 mm (A), 0.50 mm (B).
         assert!(d < 0.01, "J2 {sat}: {d} m after 40 h");
     }
 }
@@ -195,8 +196,8 @@ fn matches_orekit_with_exponential_drag() {
     });
     for sat in ["sat_A", "sat_B"] {
         let d = max_diff_vs_orekit("j2_drag_exp", sat, e.clone(), act, Method::Dp5, 5.0);
-        // The orbit decays ≈130 km in 40 h; agreement to a metre over that path.
-        assert!(d < 1.0, "J2+drag {sat}: {d} m after 40 h");
+        // The orbit decays ≈130 km in 40 h; measured agreement 1.1 mm (A), 1.0 mm (B).
+        assert!(d < 0.01, "J2+drag {sat}: {d} m after 40 h");
     }
 }
 

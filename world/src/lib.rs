@@ -6,6 +6,7 @@ pub mod accuracy;
 pub mod environment;
 pub mod launch;
 pub mod metrics;
+pub mod noop;
 pub mod propagator;
 pub mod rundir;
 pub mod server;

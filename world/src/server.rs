@@ -20,9 +20,10 @@ use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, CommandMsg, RunId, StepHeader, TruthState, EV_END};
+use msgs::scenario::{FaultEvent, FaultOp};
 use msgs::{Command, Scenario};
 use serde_json::{json, Value};
-use std::io::Write;
+use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -41,6 +42,11 @@ pub struct ServerArgs {
     pub threads: usize,
     /// Print `progress <done> <total> <in place>` lines on stdout.
     pub progress: bool,
+    /// The launcher carries out the scenario's kill/stop/cont/restart faults: at the
+    /// fault's step the world prints `fault <op> <sat> <step>` on stdout and waits for
+    /// the launcher's one-line answer on stdin (`ok` or `err <why>`). Without it those
+    /// faults are recorded as skipped.
+    pub fault_control: bool,
 }
 
 /// Raises the soft RLIMIT_NOFILE to the hard limit (the world needs ≈ 5 fds per agent).
@@ -263,6 +269,7 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
     let mut sim = Simulation::new(&s)?;
     sim.threads = a.threads.max(1);
     let n = sim.satellites();
+    let schedule = s.fault_schedule(n)?;
     let mut log = Log {
         text: String::new(),
     };
@@ -330,6 +337,10 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
     let deadline = Duration::from_secs_f64(s.sim.deadline_ms / 1000.0);
     let mut lat = Latency::new();
     let mut live = vec![true; n];
+    let mut next_fault = 0usize;
+    let mut faults: Vec<Value> = Vec::new();
+    let mut missed_by_agent = vec![0u64; n];
+    let mut late_by_agent = vec![0u64; n];
     let mut missed: u64 = 0;
     let mut missed_steps: u64 = 0;
     let mut late: u64 = 0;
@@ -346,6 +357,55 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
             ));
         }
         let step = sim.step;
+        while next_fault < schedule.len() && schedule[next_fault].step <= step {
+            let ev = schedule[next_fault];
+            next_fault += 1;
+            let f = inject(
+                &ev,
+                a,
+                &node,
+                &Gate {
+                    est: &est,
+                    est_ev: &est_ev,
+                    cmd: &cmd,
+                    cmd_ev: &cmd_ev,
+                    cmd_sub: &cmd_sub,
+                    cmd_listener: &cmd_listener,
+                },
+                n,
+                &mut live,
+            )?;
+            let at_h = sim.t() / 3600.0;
+            let wall_s = t_start.elapsed().as_secs_f64();
+            log.line(&format!(
+                "step {step} ({at_h:.3} h, wall {wall_s:.2} s): fault {} sat {}: {}",
+                ev.op.as_str(),
+                ev.sat,
+                f.result
+            ));
+            let mut j = json!({
+                "fault": ev.fault,
+                "action": ev.op.as_str(),
+                "sat": ev.sat,
+                "step": step,
+                "at_h": at_h,
+                "wall_s": wall_s,
+                "result": f.result,
+            });
+            if let Some(r) = f.rejoined_s {
+                j["rejoined_after_s"] = json!(r);
+            }
+            if let Some(c) = f.cleaned_s {
+                j["cleaned_after_s"] = json!(c);
+            }
+            if ev.op == FaultOp::DelayStart {
+                j["delay_ms"] = json!(s.faults[ev.fault].delay_ms);
+            }
+            if matches!(ev.op, FaultOp::Stop | FaultOp::DelayStart) {
+                j["duration_h"] = json!(s.faults[ev.fault].duration_h);
+            }
+            faults.push(j);
+        }
         let ph0 = Instant::now();
         let estimates = sim.estimates();
         // One sample: row i = agent i's estimate.
@@ -410,6 +470,9 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
                     live[k] = true;
                 } else {
                     late += 1;
+                    if k < n {
+                        late_by_agent[k] += 1;
+                    }
                 }
             }
             if got >= need {
@@ -446,6 +509,11 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
                 .timed_wait(|_| {}, t_deadline - now)
                 .map(|_| ())
                 .or_else(wait_err)?;
+        }
+        for k in 0..n {
+            if estimates[k].is_some() && cmds[k].is_none() {
+                missed_by_agent[k] += 1;
+            }
         }
         let ph2 = Instant::now();
         sim.apply(&cmds);
@@ -489,8 +557,21 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
         "world time: estimates+send {:.2} s, gather {:.2} s, record+truth {:.2} s, propagation {:.2} s",
         phases[0], phases[1], phases[2], phases[3]
     ));
-    let mut summary = rundir::summary(&sim, "processes", wall, rt, missed, json!([]));
+    while next_fault < schedule.len() {
+        // Scheduled after the end of the run (or after a re-entry): never injected.
+        let ev = schedule[next_fault];
+        next_fault += 1;
+        log.line(&format!(
+            "fault {} sat {} at step {}: after the end of the run, not injected",
+            ev.op.as_str(),
+            ev.sat,
+            ev.step
+        ));
+    }
+    let mut summary = rundir::summary(&sim, "processes", wall, rt, missed, Value::Array(faults));
     if let Value::Object(o) = &mut summary {
+        o.insert("missed_by_agent".into(), json!(missed_by_agent));
+        o.insert("late_by_agent".into(), json!(late_by_agent));
         o.insert("startup_s".into(), json!(startup_s));
         o.insert("loop_s".into(), json!(loop_s));
         o.insert("missed_steps".into(), json!(missed_steps));
@@ -503,6 +584,129 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
         );
     }
     write_outputs(&a.out, &sim, &summary, &log.text, &lat)
+}
+
+/// The world's ports that a restart waits on.
+struct Gate<'a> {
+    est: &'a ipc::EstimatesService,
+    est_ev: &'a ipc::EventService,
+    cmd: &'a ipc::CommandsService,
+    cmd_ev: &'a ipc::EventService,
+    cmd_sub: &'a ipc::CommandsSubscriber,
+    cmd_listener: &'a ipc::IpcListener,
+}
+
+/// What became of one fault operation.
+struct Injected {
+    result: String,
+    rejoined_s: Option<f64>,
+    cleaned_s: Option<f64>,
+}
+
+/// Carries out one fault operation at a step boundary (before the step's estimates
+/// are sent). kill/stop/cont/restart go to the launcher (stdout line, answer on
+/// stdin). After a restart the world cleans up the dead node and waits (at most the
+/// start-up timeout) until the new agent has all four ports, so it rejoins at this
+/// step.
+fn inject(
+    ev: &FaultEvent,
+    a: &ServerArgs,
+    node: &Node<ipc::Ipc>,
+    g: &Gate,
+    n: usize,
+    live: &mut [bool],
+) -> Result<Injected, String> {
+    let mut r = Injected {
+        result: "ok".into(),
+        rejoined_s: None,
+        cleaned_s: None,
+    };
+    if matches!(ev.op, FaultOp::DelayStart | FaultOp::DelayEnd) {
+        // The agent answers late by itself (it reads the same scenario).
+        return Ok(r);
+    }
+    if !a.fault_control {
+        r.result = "skipped: no launcher to carry it out".into();
+        return Ok(r);
+    }
+    if ev.op == FaultOp::Restart {
+        // The old agent's ports must be gone before the new one's can be told apart.
+        node.try_cleanup_dead_nodes();
+    }
+    let mut out = std::io::stdout();
+    writeln!(out, "fault {} {} {}", ev.op.as_str(), ev.sat, ev.step)
+        .and_then(|_| out.flush())
+        .map_err(|e| format!("fault at step {}: writing to the launcher: {e}", ev.step))?;
+    let mut line = String::new();
+    let got = std::io::stdin().lock().read_line(&mut line).map_err(|e| {
+        format!(
+            "fault at step {}: reading the launcher's answer: {e}",
+            ev.step
+        )
+    })?;
+    if got == 0 {
+        return Err(format!(
+            "fault at step {}: the launcher closed the fault channel",
+            ev.step
+        ));
+    }
+    let line = line.trim();
+    if line != "ok" {
+        r.result = line.strip_prefix("err ").unwrap_or(line).to_string();
+        return Ok(r);
+    }
+    match ev.op {
+        FaultOp::Kill => {
+            // Not expected any more (no missed deadline for it), and its stale iceoryx2
+            // resources go as soon as the kill has taken effect: iceoryx2's dead-node
+            // cleanup, retried until its commands publisher is gone (at most 5 s).
+            live[ev.sat] = false;
+            let t0 = Instant::now();
+            loop {
+                node.try_cleanup_dead_nodes();
+                if !connected_agents(g.cmd, n)[ev.sat] {
+                    r.cleaned_s = Some(t0.elapsed().as_secs_f64());
+                    break;
+                }
+                if t0.elapsed() > Duration::from_secs(5) {
+                    r.result =
+                        "ok, but its iceoryx2 resources were not cleaned up within 5 s".into();
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        FaultOp::Restart => {
+            let t0 = Instant::now();
+            let timeout = Duration::from_secs_f64(a.startup_timeout_s.max(0.1));
+            loop {
+                if fully_connected(g.est, g.est_ev, g.cmd, g.cmd_ev, n)[ev.sat] {
+                    live[ev.sat] = true;
+                    r.rejoined_s = Some(t0.elapsed().as_secs_f64());
+                    break;
+                }
+                if t0.elapsed() >= timeout {
+                    r.result = format!(
+                        "restarted, but not connected within {:.1} s",
+                        timeout.as_secs_f64()
+                    );
+                    break;
+                }
+                while g
+                    .cmd_sub
+                    .receive()
+                    .map_err(|e| format!("commands: {e:?}"))?
+                    .is_some()
+                {}
+                g.cmd_listener
+                    .timed_wait(|_| {}, Duration::from_millis(20))
+                    .map(|_| ())
+                    .or_else(wait_err)?;
+            }
+        }
+        _ => {}
+    }
+    Ok(r)
 }
 
 fn publish_truth(

@@ -16,24 +16,43 @@ struct Args {
     /// Run id (service-name and file prefix, starts with "skyw").
     #[arg(long)]
     run_id: String,
-    /// The resolved scenario file.
-    #[arg(long)]
-    scenario: PathBuf,
+    /// The resolved scenario file (not with --noop).
+    #[arg(long, required_unless_present = "noop")]
+    scenario: Option<PathBuf>,
     /// The world's pid (liveness check; optional).
     #[arg(long)]
     world_pid: Option<u32>,
     /// Test hook: exit with status 3 on receiving this step.
     #[arg(long, hide = true)]
     exit_at_step: Option<u64>,
+    /// `skywriter bench latency`: answer every estimate at once (agent::noop).
+    #[arg(long, hide = true)]
+    noop: bool,
+    /// --noop: number of agents.
+    #[arg(long, hide = true, default_value_t = 1)]
+    agents: usize,
 }
 
 fn main() -> ExitCode {
     let a = Args::parse();
     let sat = a.sat;
+    if a.noop {
+        return match agent::noop::run(&a.run_id, sat, a.agents, a.world_pid) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("skywriter-agent {sat}: error: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+    let Some(scenario) = a.scenario else {
+        eprintln!("skywriter-agent {sat}: error: --scenario is required");
+        return ExitCode::from(2);
+    };
     match agent::client::run(&AgentArgs {
         sat,
         run_id: a.run_id,
-        scenario: a.scenario,
+        scenario,
         world_pid: a.world_pid,
         exit_at_step: a.exit_at_step,
     }) {

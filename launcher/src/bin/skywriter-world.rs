@@ -12,9 +12,9 @@ struct Args {
     /// Run id (service-name and file prefix, starts with "skyw").
     #[arg(long)]
     run_id: String,
-    /// The resolved scenario file.
-    #[arg(long)]
-    scenario: PathBuf,
+    /// The resolved scenario file (not with --noop).
+    #[arg(long, required_unless_present = "noop")]
+    scenario: Option<PathBuf>,
     /// The run directory to write.
     #[arg(long)]
     out: PathBuf,
@@ -27,18 +27,53 @@ struct Args {
     /// Print progress lines on stdout.
     #[arg(long)]
     progress: bool,
+    /// Carry out kill/stop/restart faults through the launcher (stdout/stdin lines).
+    #[arg(long)]
+    fault_control: bool,
+    /// `skywriter bench latency`: the lockstep protocol without physics (world::noop).
+    #[arg(long, hide = true)]
+    noop: bool,
+    /// --noop: number of agents.
+    #[arg(long, hide = true, default_value_t = 1)]
+    agents: usize,
+    /// --noop: recorded steps.
+    #[arg(long, hide = true, default_value_t = 1000)]
+    steps: u64,
+    /// --noop: warm-up steps (not recorded).
+    #[arg(long, hide = true, default_value_t = 100)]
+    warmup: u64,
+    /// --noop: bytes of each estimates sample.
+    #[arg(long, hide = true, default_value_t = 56)]
+    payload: usize,
+    /// --noop: per-step deadline, ms.
+    #[arg(long, hide = true, default_value_t = 10_000.0)]
+    deadline_ms: f64,
 }
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    let r = world::server::run(&world::server::ServerArgs {
-        run_id: a.run_id,
-        scenario: a.scenario,
-        out: a.out,
-        startup_timeout_s: a.startup_timeout_s,
-        threads: a.threads,
-        progress: a.progress,
-    });
+    let r = match a.scenario {
+        _ if a.noop => world::noop::run(&world::noop::NoopArgs {
+            run_id: a.run_id,
+            agents: a.agents,
+            steps: a.steps,
+            warmup: a.warmup,
+            payload: a.payload,
+            deadline_ms: a.deadline_ms,
+            startup_timeout_s: a.startup_timeout_s,
+            out: a.out,
+        }),
+        None => Err("--scenario is required".into()),
+        Some(scenario) => world::server::run(&world::server::ServerArgs {
+            run_id: a.run_id,
+            scenario,
+            out: a.out,
+            startup_timeout_s: a.startup_timeout_s,
+            threads: a.threads,
+            progress: a.progress,
+            fault_control: a.fault_control,
+        }),
+    };
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -1,0 +1,99 @@
+//! `skywriter-agent --noop` (issue #6, `skywriter bench latency`): the agent loop of
+//! [`crate::client`] — same services, ports, WaitSet wait (no busy polling) and
+//! drain-before-wait — with the controller replaced by nothing: every new estimates
+//! sample is answered at once with a [`CommandMsg`] carrying the time stamps.
+
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, EV_END, EV_HELLO};
+
+/// Runs agent `sat` of `n` until the world's end event, a termination request, or the
+/// world process `world_pid` is gone.
+pub fn run(run_id: &str, sat: usize, n: usize, world_pid: Option<u32>) -> Result<(), String> {
+    ipc::quiet_logs();
+    let run = RunId::new(run_id)?;
+    let cfg = ipc::config(&run, n)?;
+    let name = ipc::agent_name(sat);
+    let node = ipc::node(&name, &cfg)?;
+    let est = ipc::estimates_service(&node, &run, n)?;
+    let est_ev = ipc::event_service(&node, &run, "estimates", n)?;
+    let cmd = ipc::commands_service(&node, &run, n)?;
+    let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
+    let listener = ipc::listener(&est_ev, &name)?;
+    let sub = ipc::estimates_subscriber(&est, &name)?;
+    let publ = ipc::commands_publisher(&cmd, &name)?;
+    let notifier = ipc::notifier(&cmd_ev, &name)?;
+    notifier
+        .notify_with_custom_event_id(EventId::new(EV_HELLO))
+        .map_err(|e| format!("hello: {e:?}"))?;
+    let ws = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+        .create::<ipc::Ipc>()
+        .map_err(|e| format!("waitset: {e:?}"))?;
+    let guard = ws
+        .attach_notification(&listener)
+        .map_err(|e| format!("waitset attach: {e:?}"))?;
+    let mut last_step: Option<u64> = None;
+    loop {
+        while let Some(smp) = sub
+            .receive()
+            .map_err(|e| format!("receive estimate: {e:?}"))?
+        {
+            let t_recv = ipc::monotonic_ns();
+            let h = *smp.user_header();
+            // Touch the payload as a reader would (its first entry).
+            std::hint::black_box(smp.payload().first().map(|e| e.kind));
+            drop(smp);
+            if last_step.is_some_and(|l| h.step <= l) {
+                continue;
+            }
+            last_step = Some(h.step);
+            let m = CommandMsg {
+                step: h.step,
+                sat: sat as u32,
+                t_world_send_ns: h.t_send_ns,
+                t_agent_recv_ns: t_recv,
+                t_agent_send_ns: ipc::monotonic_ns(),
+                ..Default::default()
+            };
+            publ.send_copy(m)
+                .map_err(|e| format!("step {}: send command: {e:?}", h.step))?;
+            notifier
+                .notify()
+                .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
+        }
+        let mut woke = false;
+        let mut end = false;
+        let r = ws
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&guard) {
+                        woke = true;
+                        let _ = listener.try_wait(|ev| {
+                            if ev.id.as_value() == EV_END {
+                                end = true;
+                            }
+                        });
+                    }
+                    CallbackProgression::Continue
+                },
+                AGENT_IDLE_CHECK,
+            )
+            .map_err(|e| format!("wait: {e:?}"))?;
+        match r {
+            WaitSetRunResult::TerminationRequest => return Ok(()),
+            WaitSetRunResult::Interrupt => continue,
+            _ => {}
+        }
+        if end {
+            return Ok(());
+        }
+        if !woke {
+            if let Some(pid) = world_pid {
+                if !std::path::Path::new(&format!("/proc/{pid}")).exists() {
+                    return Ok(());
+                }
+            }
+        }
+    }
+}
