@@ -7,99 +7,19 @@
 //!
 //! Assertions are on facts (counts of steps), with wide margins, not on timings.
 
-use launcher::processes::{remove_run_files, run_files};
+use launcher::processes::run_files;
 use msgs::scenario::{Fault, FaultAction};
 use serde_json::Value;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const SKYWRITER: &str = env!("CARGO_BIN_EXE_skywriter");
 const SCENARIO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/ipm-350km.toml");
 
-static SEQ: AtomicUsize = AtomicUsize::new(0);
-
-fn run_id() -> String {
-    format!(
-        "skyw-{}-f{}",
-        std::process::id(),
-        SEQ.fetch_add(1, Ordering::SeqCst)
-    )
-}
-
-fn tmp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "skywriter-fault-test-{}-{tag}-{}",
-        std::process::id(),
-        SEQ.fetch_add(1, Ordering::SeqCst)
-    ));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// pids of live processes whose command line contains `needle`.
-fn processes_with(needle: &str) -> Vec<u32> {
-    let me = std::process::id();
-    let mut v = Vec::new();
-    for e in fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        if pid == me {
-            continue;
-        }
-        let Ok(cmd) = fs::read(format!("/proc/{pid}/cmdline")) else {
-            continue;
-        };
-        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-        if cmd.contains(needle) && launcher::processes::pid_alive(pid) {
-            v.push(pid);
-        }
-    }
-    v
-}
-
-fn kill(pid: u32, sig: libc::c_int) {
-    // SAFETY: kill(2) on a pid of this test's run.
-    unsafe {
-        libc::kill(pid as libc::pid_t, sig);
-    }
-}
-
-/// Owns the launcher of one run; on drop ends it and every process of the run (a
-/// stopped agent is continued first) and removes the run's files.
-struct Guard {
-    child: Option<Child>,
-    run_id: String,
-}
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        if let Some(c) = self.child.as_mut() {
-            if let Ok(None) = c.try_wait() {
-                kill(c.id(), libc::SIGTERM);
-                let t0 = Instant::now();
-                while t0.elapsed() < Duration::from_secs(5) {
-                    if let Ok(Some(_)) = c.try_wait() {
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                let _ = c.kill();
-                let _ = c.wait();
-            }
-        }
-        for pid in processes_with(&self.run_id) {
-            kill(pid, libc::SIGCONT);
-            kill(pid, libc::SIGKILL);
-        }
-        std::thread::sleep(Duration::from_millis(50));
-        remove_run_files(&self.run_id);
-    }
-}
+mod common;
+use common::{processes_with, run_id, tmp_dir, Guard};
 
 /// Six satellites, 2 h, 300 ms deadline, plus `faults`; written to `dir`.
 fn scenario(dir: &Path, faults: Vec<Fault>) -> PathBuf {
