@@ -51,41 +51,6 @@ fn wait_err(e: ListenerWaitError) -> Result<(), String> {
     }
 }
 
-/// Agents with all four ports (as the real start-up gate).
-fn connected(
-    est: &ipc::EstimatesService,
-    est_ev: &ipc::EventService,
-    cmd: &ipc::CommandsService,
-    cmd_ev: &ipc::EventService,
-    n: usize,
-) -> usize {
-    let mut c = vec![0u8; n];
-    let mut mark = |name: &str| {
-        if let Some(k) = ipc::agent_index(name) {
-            if k < n {
-                c[k] += 1;
-            }
-        }
-    };
-    est.dynamic_config().list_subscribers(|d| {
-        mark(d.subscriber_name.as_str());
-        CallbackProgression::Continue
-    });
-    est_ev.dynamic_config().list_listeners(|d| {
-        mark(d.listener_name.as_str());
-        CallbackProgression::Continue
-    });
-    cmd.dynamic_config().list_publishers(|d| {
-        mark(d.publisher_name.as_str());
-        CallbackProgression::Continue
-    });
-    cmd_ev.dynamic_config().list_notifiers(|d| {
-        mark(d.notifier_name.as_str());
-        CallbackProgression::Continue
-    });
-    c.into_iter().filter(|x| *x >= 4).count()
-}
-
 /// Entries of [`RelState`] carrying `payload` bytes (at least 1).
 pub fn entries(payload: usize) -> usize {
     payload.div_ceil(std::mem::size_of::<RelState>()).max(1)
@@ -126,7 +91,10 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
         if terminated(&node) {
             return Err("terminated while waiting for the agents".into());
         }
-        let c = connected(&est, &est_ev, &cmd, &cmd_ev, n);
+        let c = crate::server::fully_connected(&est, &est_ev, &cmd, &cmd_ev, n)
+            .into_iter()
+            .filter(|ok| *ok)
+            .count();
         if c == n {
             break;
         }

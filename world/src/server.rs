@@ -216,7 +216,7 @@ fn connected_agents(cmd: &ipc::CommandsService, n: usize) -> Vec<bool> {
 
 /// Agents with every port connected: estimates subscriber + listener, commands
 /// publisher + notifier (by port name).
-fn fully_connected(
+pub fn fully_connected(
     est: &ipc::EstimatesService,
     est_ev: &ipc::EventService,
     cmd: &ipc::CommandsService,
