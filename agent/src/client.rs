@@ -8,6 +8,9 @@
 //! timeout of [`AGENT_IDLE_CHECK`] — when the world process is gone. A `delay` entry
 //! of the scenario's `[[faults]]` for this satellite makes it answer `delay_ms` late
 //! while the step's simulated time is in the window ([`Scenario::delay_ms_at`]).
+//! With `control.peer_timeout_s` > 0 it also subscribes to the other agents' commands
+//! (their heartbeats) and drains them before each command, so that peers which went
+//! silent are left out of its averaging ([`crate::heartbeat`]).
 
 use crate::Controller;
 use iceoryx2::prelude::*;
@@ -94,6 +97,12 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let sub = ipc::estimates_subscriber(&est, &name)?;
     let publ = ipc::commands_publisher(&cmd, &name)?;
     let notifier = ipc::notifier(&cmd_ev, &name)?;
+    // The peers' command streams: heartbeats (`control.peer_timeout_s`).
+    let heartbeats = if ctrl.heartbeats.enabled() {
+        Some(ipc::heartbeat_subscriber(&cmd, &name)?)
+    } else {
+        None
+    };
     // All four ports exist: wake the world's start-up gate.
     notifier
         .notify_with_custom_event_id(EventId::new(EV_HELLO))
@@ -145,6 +154,17 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
             let delay_ms = s.delay_ms_at(sat, h.t);
             if delay_ms > 0.0 {
                 std::thread::sleep(std::time::Duration::from_secs_f64(delay_ms / 1000.0));
+            }
+            if let Some(hb) = &heartbeats {
+                while let Some(m) = hb
+                    .receive()
+                    .map_err(|e| format!("receive heartbeat: {e:?}"))?
+                {
+                    let (k, step) = (m.payload().sat as usize, m.payload().step);
+                    if k != sat {
+                        ctrl.heard(k, step);
+                    }
+                }
             }
             let c = ctrl.command(&e);
             let mut m = CommandMsg::from_command(&c);

@@ -1,6 +1,7 @@
 //! The controller of satellite i (DESIGN §4). It sees only its estimate: its own ECI
 //! state and the relative states of the other satellites in its orbital frame.
 
+use crate::heartbeat::Heartbeats;
 use crate::mapping::Sail;
 use model::aero::{AeroCoeffs, Attitude};
 use model::curvilinear;
@@ -31,6 +32,10 @@ pub struct Config {
     pub pixels: Vec<[f64; 2]>,
     /// Settings of `law = "sailing"` (`[control.sailing]`).
     pub sailing: msgs::sailing::SailingConfig,
+    /// `control.peer_timeout_s`: silence after which a peer is left out (0: never).
+    pub peer_timeout_s: f64,
+    /// Control period, s (`sim.step_s`).
+    pub step_s: f64,
 }
 
 impl Config {
@@ -56,6 +61,8 @@ impl Config {
             clock: s.phase_clock(),
             pixels,
             sailing: s.control.sailing.clone(),
+            peer_timeout_s: s.control.peer_timeout_s,
+            step_s: s.sim.step_s,
         }
     }
 }
@@ -79,6 +86,12 @@ pub struct Controller {
     pub sailing: crate::sailing::SailingState,
     /// Gains designed so far (for reports).
     pub designs: u64,
+    /// The peers' command streams as this agent hears them (`control.peer_timeout_s`).
+    pub heartbeats: Heartbeats,
+    /// Peers in the last estimate before silent ones were left out.
+    pub peers_in_estimate: usize,
+    /// Peers left out of the last command as silent.
+    pub left_out: usize,
 }
 
 /// Diagnostics of one pair (i, j) at one step.
@@ -93,6 +106,9 @@ impl Controller {
     pub fn new(sat: usize, cfg: Config, density: DensityField) -> Self {
         Self {
             sat,
+            heartbeats: Heartbeats::new(cfg.pixels.len(), cfg.peer_timeout_s, cfg.step_s),
+            peers_in_estimate: 0,
+            left_out: 0,
             sail: Sail::new(cfg.coeffs),
             cfg,
             density,
@@ -199,8 +215,34 @@ impl Controller {
             .collect()
     }
 
-    /// The command of step `est.step` (DESIGN §4), by the scenario's law.
+    /// The command of step `est.step` (DESIGN §4), by the scenario's law, over the peers
+    /// that are still commanding: a peer silent for longer than `control.peer_timeout_s`
+    /// ([`Heartbeats`]) is left out of the averaging and of the swarm centroid until it
+    /// commands again. Feed the peers' commands with [`Controller::heard`].
     pub fn command(&mut self, est: &Estimate) -> Command {
+        self.peers_in_estimate = est.peers.len();
+        self.left_out = 0;
+        if self.heartbeats.enabled() {
+            for p in &est.peers {
+                self.heartbeats.present(p.sat, est.step);
+            }
+            let hb = &self.heartbeats;
+            if est.peers.iter().any(|p| hb.silent(p.sat, est.step)) {
+                let mut live = est.clone();
+                live.peers.retain(|p| !hb.silent(p.sat, est.step));
+                self.left_out = est.peers.len() - live.peers.len();
+                return self.command_by_law(&live);
+            }
+        }
+        self.command_by_law(est)
+    }
+
+    /// A command of satellite `sat` for `step` was heard on the command stream.
+    pub fn heard(&mut self, sat: usize, step: u64) {
+        self.heartbeats.heard(sat, step);
+    }
+
+    fn command_by_law(&mut self, est: &Estimate) -> Command {
         match self.cfg.law {
             ControlLaw::Sailing => crate::sailing::command(self, est),
             _ => self.thesis_command(est),

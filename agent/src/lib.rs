@@ -5,6 +5,7 @@
 
 pub mod client;
 pub mod controller;
+pub mod heartbeat;
 pub mod mapping;
 pub mod noop;
 pub mod sailing;

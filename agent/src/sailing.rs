@@ -40,6 +40,9 @@ use nalgebra::{Matrix4, RowVector4, Vector4};
 pub struct SailingState {
     /// The build phase has ended (latched; every agent evaluates it at the same steps).
     pub built: bool,
+    /// Hold-phase acceleration cap in force, m/s² (`hold_full_m`; re-evaluated at the
+    /// build-check steps, so that every agent flies the same level).
+    pub hold_level: Option<f64>,
     /// Cached in-plane gain and the ω and step it was designed for.
     gain: Option<(f64, f64, RowVector4<f64>)>,
     /// Diagnostics of the last step (for tests and plots).
@@ -202,13 +205,28 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
     let swarm_q = quantile(&mut amps, cfg.build_quantile);
     let check = cfg.build_check_steps.max(1);
     if !ctrl.sailing.built && est.step.is_multiple_of(check) {
-        let separated = est.peers.len() + 1 == ctrl.cfg.pixels.len();
+        // All separated (silent peers, left out of `est`, still count).
+        let separated = ctrl.peers_in_estimate.max(est.peers.len()) + 1 == ctrl.cfg.pixels.len();
         let done_amp = separated && swarm_q < cfg.build_tol_m;
         let done_budget = cfg.budget_km > 0.0 && spent_km >= cfg.budget_km;
         let done_time = cfg.build_max_h > 0.0 && est.t >= cfg.build_max_h * 3600.0;
         ctrl.sailing.built = done_amp || done_budget || done_time;
     }
     let building = !ctrl.sailing.built;
+    // Hold level: the cap hold_max_mps2, or, with hold_full_m > 0, scaled by the swarm's
+    // out-of-plane error quantile (full at hold_full_m, never below hold_min_mps2): the
+    // hold lift (≈ 0.1 of the hold drag at the small θ of the hold) must beat the
+    // differential J2 nodal drift of the large-amplitude pixels (docs/sailing.md).
+    if !building && (ctrl.sailing.hold_level.is_none() || est.step.is_multiple_of(check)) {
+        let level = if cfg.hold_full_m > 0.0 {
+            (cfg.hold_max_mps2 * swarm_q / cfg.hold_full_m)
+                .clamp(cfg.hold_min_mps2.min(cfg.hold_max_mps2), cfg.hold_max_mps2)
+        } else {
+            cfg.hold_max_mps2
+        };
+        ctrl.sailing.hold_level = Some(level);
+    }
+    let hold_cap = ctrl.sailing.hold_level.unwrap_or(cfg.hold_max_mps2);
 
     // Swarm drag level.
     let theta_l = cfg.theta_lift_deg.to_radians();
@@ -223,7 +241,7 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
     let swarm_drag = if building {
         duty * p_l + if continuous { 0.0 } else { cfg.margin_drag }
     } else if k > 0.0 {
-        cfg.hold_drag.min(cfg.hold_max_mps2 / k)
+        cfg.hold_drag.min(hold_cap / k)
     } else {
         cfg.hold_drag
     };

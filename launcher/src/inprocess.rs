@@ -1,9 +1,14 @@
 //! `skywriter run --in-process`: the world core and every agent's controller in one
 //! process (DESIGN §1). Agents run on worker threads; each agent's computation is
-//! independent, so the result does not depend on the thread count.
+//! independent, so the result does not depend on the thread count. The scenario's
+//! `[[faults]]` are carried out on the cores ([`faults`]).
+
+pub mod faults;
 
 use agent::Controller;
+use faults::FaultDriver;
 use msgs::{Command, Scenario};
+use serde_json::{json, Value};
 use world::Simulation;
 
 /// Progress callback: (steps done, steps total, fraction of pixels in place).
@@ -22,9 +27,32 @@ pub struct Timings {
     pub propagate: f64,
 }
 
+/// What the in-process run did besides the physics: the faults it carried out.
+#[derive(Clone, Debug)]
+pub struct RunInfo {
+    pub timings: Timings,
+    pub faults: FaultDriver,
+}
+
+impl RunInfo {
+    /// The fault keys of summary.json, as the world process writes them.
+    pub fn add_to_summary(&self, summary: &mut Value) {
+        if let Value::Object(o) = summary {
+            o.insert("faults".into(), Value::Array(self.faults.log.clone()));
+            o.insert("missed_commands".into(), json!(self.faults.missed_expected));
+            o.insert("missed_by_agent".into(), json!(self.faults.missed_by_agent));
+            o.insert("late_by_agent".into(), json!(self.faults.late_by_agent));
+            o.insert(
+                "late_commands".into(),
+                json!(self.faults.late_by_agent.iter().sum::<u64>()),
+            );
+        }
+    }
+}
+
 /// Runs a scenario to the end; returns the finished simulation.
 pub fn run(s: &Scenario, threads: usize, progress: Progress) -> Result<Simulation, String> {
-    run_timed(s, threads, progress).map(|(sim, _)| sim)
+    run_full(s, threads, progress).map(|(sim, _)| sim)
 }
 
 /// [`run`], also timing its parts.
@@ -33,16 +61,64 @@ pub fn run_timed(
     threads: usize,
     progress: Progress,
 ) -> Result<(Simulation, Timings), String> {
+    run_full(s, threads, progress).map(|(sim, i)| (sim, i.timings))
+}
+
+/// [`run`], with the timings and the faults carried out (`[[faults]]`, see
+/// [`faults`]). Every agent hears every command published this step before the next
+/// one (the in-process form of the command stream it subscribes to in the processes
+/// mode), so `control.peer_timeout_s` acts the same way in both modes.
+pub fn run_full(
+    s: &Scenario,
+    threads: usize,
+    progress: Progress,
+) -> Result<(Simulation, RunInfo), String> {
     use std::time::Instant;
     let mut sim = Simulation::new(s)?;
     sim.threads = threads;
-    let mut agents: Vec<Controller> = (0..sim.satellites())
-        .map(|k| Controller::from_scenario(s, k, sim.pixels.clone()))
+    let n = sim.satellites();
+    let mut faults = FaultDriver::new(s, n)?;
+    let mut agents: Vec<Option<Controller>> = (0..n)
+        .map(|k| Some(Controller::from_scenario(s, k, sim.pixels.clone())))
         .collect();
     let mut tm = Timings::default();
     while !sim.done() {
+        let ch = faults.due(sim.step, sim.t());
+        for &k in &ch.killed {
+            agents[k] = None;
+        }
+        for k in ch.restarted {
+            agents[k] = Some(Controller::from_scenario(s, k, sim.pixels.clone()));
+        }
         let t0 = Instant::now();
-        let cmds = step_commands(&sim, &mut agents, threads);
+        let active: Vec<bool> = (0..n).map(|k| faults.computes(k)).collect();
+        let mut cmds = step_commands(&sim, &mut agents, &active, threads);
+        // The command stream: every agent alive (running or frozen) hears it.
+        let heard: Vec<(usize, u64)> = cmds.iter().flatten().map(|c| (c.sat, c.step)).collect();
+        for a in agents.iter_mut().flatten() {
+            for &(k, step) in &heard {
+                if k != a.sat {
+                    a.heard(k, step);
+                }
+            }
+        }
+        for (k, c) in cmds.iter_mut().enumerate() {
+            if c.is_some() && !faults.on_time(k) {
+                *c = None;
+                faults.late_by_agent[k] += 1;
+            }
+            if c.is_none() && sim.prop.bodies[k].separated {
+                faults.missed_by_agent[k] += 1;
+                // As the world process counts: the answers it waits for in vain (a
+                // killed agent once, when its kill is noticed).
+                if faults.computes(k)
+                    || faults.state[k] == faults::AgentState::Stopped
+                    || ch.killed.contains(&k)
+                {
+                    faults.missed_expected += 1;
+                }
+            }
+        }
         let t1 = Instant::now();
         sim.apply(&cmds);
         sim.record();
@@ -60,20 +136,28 @@ pub fn run_timed(
         progress(sim.step, sim.n_steps, frac);
     }
     sim.finish();
-    Ok((sim, tm))
+    Ok((
+        sim,
+        RunInfo {
+            timings: tm,
+            faults,
+        },
+    ))
 }
 
-/// This step's commands: each separated satellite's agent gets its estimate
-/// (`Simulation::estimate_of`, exactly what the world process publishes) and answers,
-/// estimate and command in one task per agent (one parallel region per step).
+/// This step's commands: each separated satellite whose agent is `active` gets its
+/// estimate (`Simulation::estimate_of`, exactly what the world process publishes) and
+/// answers, estimate and command in one task per agent (one parallel region per step).
 pub fn step_commands(
     sim: &Simulation,
-    agents: &mut [Controller],
+    agents: &mut [Option<Controller>],
+    active: &[bool],
     threads: usize,
 ) -> Vec<Option<Command>> {
     let live = sim.separated();
-    let one = |(i, a): (usize, &mut Controller)| -> Option<Command> {
-        if !sim.prop.bodies[i].separated {
+    let one = |(i, a): (usize, &mut Option<Controller>)| -> Option<Command> {
+        let a = a.as_mut()?;
+        if !sim.prop.bodies[i].separated || !active.get(i).copied().unwrap_or(true) {
             return None;
         }
         Some(a.command(&sim.estimate_of(i, &live)))

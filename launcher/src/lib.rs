@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod fault;
 pub mod inprocess;
 pub mod latency;
 pub mod processes;

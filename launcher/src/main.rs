@@ -79,6 +79,17 @@ enum Cmd {
         #[command(subcommand)]
         what: PeerCmd,
     },
+    /// Inject a fault by hand into a running processes-mode run: kill (SIGKILL), stop
+    /// (SIGSTOP), cont (SIGCONT) or restart (start a killed agent again). The run's
+    /// pids.json lists every pid, for signals sent directly.
+    Fault {
+        /// The run directory (as printed by `skywriter run`, or its --out).
+        dir: PathBuf,
+        /// kill | stop | cont | restart
+        action: String,
+        /// The satellite (agent) index.
+        sat: usize,
+    },
     /// Validate a scenario and print what would run, without running it.
     Check {
         scenario: PathBuf,
@@ -167,6 +178,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Check { scenario, set } => check::run(&scenario, &set),
+        Cmd::Fault { dir, action, sat } => {
+            launcher::fault::fault(&dir, &action, sat).map(|m| println!("{m}"))
+        }
         Cmd::Report { dir, svg } => {
             launcher::report::draw_all(&dir, &launcher::report::ReportOptions { svg }).map(
                 |files| {

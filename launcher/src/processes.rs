@@ -25,6 +25,7 @@ use msgs::ipc::RunId;
 use msgs::Scenario;
 use serde_json::Value;
 use std::fs;
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -264,6 +265,117 @@ enum Event {
     Signal(&'static str),
 }
 
+/// The run directory's list of pids (`launcher`, `world`, `agents[K]`, `control`).
+pub const PIDS_FILE: &str = "pids.json";
+
+/// The agents' processes and what faults did to them.
+struct Agents {
+    pids: Vec<Option<u32>>,
+    /// Generation of each agent: 0 at the first start, +1 per restart.
+    gen: Vec<u32>,
+    /// Killed on purpose (a fault, or a signal sent by hand).
+    killed: Vec<bool>,
+    stopped: Vec<bool>,
+    /// Agent processes not reaped yet.
+    left: usize,
+    /// The world has seen every agent connect (the run is stepping).
+    ready: bool,
+}
+
+impl Agents {
+    fn new(n: usize) -> Self {
+        Self {
+            pids: vec![None; n],
+            gen: vec![0; n],
+            killed: vec![false; n],
+            stopped: vec![false; n],
+            left: 0,
+            ready: false,
+        }
+    }
+
+    /// Carries out `op` (`kill`, `stop`, `cont`, `restart`) on agent k; `ok` or
+    /// `err <why>`.
+    fn fault(
+        &mut self,
+        op: &str,
+        k: usize,
+        start: &dyn Fn(usize, bool) -> Result<Child, String>,
+        set: &mut JoinSet<Event>,
+    ) -> String {
+        match op {
+            "kill" => match self.pids[k] {
+                Some(pid) if !self.killed[k] => {
+                    self.killed[k] = true;
+                    self.stopped[k] = false;
+                    signal(Some(pid), libc::SIGKILL);
+                    "ok".to_string()
+                }
+                _ => format!("err agent {k} is not running"),
+            },
+            "stop" | "cont" => match self.pids[k] {
+                Some(pid) if !self.killed[k] => {
+                    let stop = op == "stop";
+                    self.stopped[k] = stop;
+                    signal(Some(pid), if stop { libc::SIGSTOP } else { libc::SIGCONT });
+                    "ok".to_string()
+                }
+                _ => format!("err agent {k} is not running"),
+            },
+            "restart" if !self.killed[k] => {
+                format!("err agent {k} is running (restart needs a kill first)")
+            }
+            "restart" => match start(k, true) {
+                Ok(mut child) => {
+                    self.gen[k] += 1;
+                    self.killed[k] = false;
+                    self.pids[k] = child.id();
+                    self.left += 1;
+                    let g = self.gen[k];
+                    set.spawn(async move { Event::Agent(k, g, child.wait().await) });
+                    "ok".to_string()
+                }
+                Err(e) => format!("err {e}"),
+            },
+            _ => format!("err unknown fault {op}"),
+        }
+    }
+
+    /// Writes `pids.json` (atomically: a reader never sees half a file).
+    fn write_pids(&self, path: &Path, world: Option<u32>, control: Option<&Path>, running: bool) {
+        let v = serde_json::json!({
+            "running": running,
+            "stepping": running && self.ready,
+            "launcher": std::process::id(),
+            "world": world,
+            "agents": self.pids,
+            "control": control.map(|c| c.display().to_string()),
+        });
+        let tmp = path.with_extension("json.tmp");
+        if fs::write(&tmp, format!("{v:#}\n")).is_ok() {
+            let _ = fs::rename(&tmp, path);
+        }
+    }
+}
+
+/// The control socket of `skywriter fault`: `DIR/control.sock`, or under /tmp when
+/// that path is too long for a Unix socket address.
+fn control_socket(dir: &Path, run_id: &str) -> Option<(PathBuf, tokio::net::UnixListener)> {
+    let abs = dir
+        .canonicalize()
+        .unwrap_or_else(|_| dir.to_path_buf())
+        .join("control.sock");
+    let path = if abs.as_os_str().len() < 100 {
+        abs
+    } else {
+        PathBuf::from(format!("/tmp/{run_id}.control.sock"))
+    };
+    let _ = fs::remove_file(&path);
+    tokio::net::UnixListener::bind(&path)
+        .ok()
+        .map(|l| (path, l))
+}
+
 /// Runs the scenario as processes; writes `dir` (which must exist and be empty).
 pub fn run(
     s: &Scenario,
@@ -348,7 +460,6 @@ async fn run_async(
     let mut world = spawn(&mut wcmd, "skywriter-world", false)?;
     let mut world_stdin = world.stdin.take();
     let world_pid = world.id();
-    let mut agent_pids: Vec<Option<u32>> = vec![None; n];
     let mut set: JoinSet<Event> = JoinSet::new();
     let stdout = world.stdout.take();
     set.spawn(async move { Event::World(world.wait().await) });
@@ -374,17 +485,22 @@ async fn run_async(
         }
         Ok(c)
     };
-    // Per agent: generation (restarts), and whether it was killed on purpose.
-    let mut gen = vec![0u32; n];
-    let mut killed = vec![false; n];
-    let mut stopped = vec![false; n];
+    let start_agent = |k: usize, restart: bool| -> Result<Child, String> {
+        agent_cmd(k).and_then(|mut c| {
+            let what = format!(
+                "skywriter-agent --sat {k}{}",
+                if restart { " (restart)" } else { "" }
+            );
+            spawn(&mut c, &what, true)
+        })
+    };
+    let mut ag = Agents::new(n);
     let mut failure: Option<String> = None;
-    for (k, slot) in agent_pids.iter_mut().enumerate() {
-        match agent_cmd(k)
-            .and_then(|mut c| spawn(&mut c, &format!("skywriter-agent --sat {k}"), true))
-        {
+    for k in 0..n {
+        match start_agent(k, false) {
             Ok(mut child) => {
-                *slot = child.id();
+                ag.pids[k] = child.id();
+                ag.left += 1;
                 set.spawn(async move { Event::Agent(k, 0, child.wait().await) });
             }
             Err(e) => {
@@ -394,6 +510,18 @@ async fn run_async(
         }
     }
     let spawned_s = t0.elapsed().as_secs_f64();
+    // By hand: `skywriter fault DIR ACTION SAT` talks to this socket; pids.json lists
+    // it with every pid (for signals sent by hand).
+    let control = control_socket(dir, run_id.as_str());
+    let pids_path = dir.join(PIDS_FILE);
+    ag.write_pids(
+        &pids_path,
+        world_pid,
+        control.as_ref().map(|c| c.0.as_path()),
+        true,
+    );
+    let mut manual: Vec<Value> = Vec::new();
+    let mut last_step: u64 = 0;
 
     let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())
         .map_err(|e| format!("SIGINT handler: {e}"))?;
@@ -402,12 +530,11 @@ async fn run_async(
     let mut lines = stdout.map(|o| BufReader::new(o).lines());
     let mut world_done = false;
     let mut world_ok = false;
-    let mut agents_left = agent_pids.iter().filter(|x| x.is_some()).count();
     let mut ready_s: Option<f64> = None;
     let mut end_deadline: Option<tokio::time::Instant> = None;
 
     // Main wait: until the world has ended and the agents followed (or a failure).
-    while failure.is_none() && (!world_done || agents_left > 0) {
+    while failure.is_none() && (!world_done || ag.left > 0) {
         let ev = tokio::select! {
             line = async {
                 match lines.as_mut() {
@@ -421,53 +548,16 @@ async fn run_async(
                         match f.as_slice() {
                             ["progress", d, t, frac] => {
                                 if let (Ok(d), Ok(t), Ok(frac)) = (d.parse(), t.parse(), frac.parse()) {
+                                    last_step = d;
                                     p.update(d, t, frac);
                                 }
                             }
                             ["fault", op, sat, step] => {
                                 let answer = match sat.parse::<usize>() {
-                                    Ok(k) if k < n => {
-                                        match *op {
-                                            "kill" => match agent_pids[k] {
-                                                Some(pid) if !killed[k] => {
-                                                    killed[k] = true;
-                                                    stopped[k] = false;
-                                                    signal(Some(pid), libc::SIGKILL);
-                                                    "ok".to_string()
-                                                }
-                                                _ => format!("err agent {k} is not running"),
-                                            },
-                                            "stop" | "cont" => match agent_pids[k] {
-                                                Some(pid) if !killed[k] => {
-                                                    let stop = *op == "stop";
-                                                    stopped[k] = stop;
-                                                    signal(Some(pid), if stop { libc::SIGSTOP } else { libc::SIGCONT });
-                                                    "ok".to_string()
-                                                }
-                                                _ => format!("err agent {k} is not running"),
-                                            },
-                                            "restart" if !killed[k] => {
-                                                format!("err agent {k} is running (restart needs a kill first)")
-                                            }
-                                            "restart" => {
-                                                match agent_cmd(k).and_then(|mut c| spawn(&mut c, &format!("skywriter-agent --sat {k} (restart)"), true)) {
-                                                    Ok(mut child) => {
-                                                        gen[k] += 1;
-                                                        killed[k] = false;
-                                                        agent_pids[k] = child.id();
-                                                        agents_left += 1;
-                                                        let g = gen[k];
-                                                        set.spawn(async move { Event::Agent(k, g, child.wait().await) });
-                                                        "ok".to_string()
-                                                    }
-                                                    Err(e) => format!("err {e}"),
-                                                }
-                                            }
-                                            _ => format!("err unknown fault {op}"),
-                                        }
-                                    }
+                                    Ok(k) if k < n => ag.fault(op, k, &start_agent, &mut set),
                                     _ => format!("err bad satellite {sat}"),
                                 };
+                                ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), true);
                                 p.line(&format!(
                                     "[{:.2} s] step {step}: {op} agent {sat}: {answer}",
                                     t0.elapsed().as_secs_f64()
@@ -481,6 +571,8 @@ async fn run_async(
                             }
                             ["ready", secs] => {
                                 ready_s = secs.parse().ok();
+                                ag.ready = true;
+                                ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), true);
                                 p.line(&format!(
                                     "{n} agents connected ({:.2} s after the launch)",
                                     t0.elapsed().as_secs_f64()
@@ -490,6 +582,39 @@ async fn run_async(
                         }
                     }
                     _ => lines = None,
+                }
+                continue;
+            }
+            conn = async {
+                match control.as_ref() {
+                    Some(c) => c.1.accept().await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                if let Ok((stream, _)) = conn {
+                    let (rd, mut wr) = stream.into_split();
+                    let mut line = String::new();
+                    let got = tokio::time::timeout(Duration::from_secs(2), BufReader::new(rd).read_line(&mut line)).await;
+                    let f: Vec<&str> = line.split_whitespace().collect();
+                    let answer = match (got, f.as_slice()) {
+                        (Ok(Ok(_)), [op @ ("kill" | "stop" | "cont" | "restart"), sat]) => match sat.parse::<usize>() {
+                            Ok(k) if k < n && !world_done => {
+                                let a = ag.fault(op, k, &start_agent, &mut set);
+                                ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), true);
+                                manual.push(serde_json::json!({
+                                    "action": op, "sat": k, "source": "manual",
+                                    "step": last_step, "at_h": last_step as f64 * s.sim.step_s / 3600.0,
+                                    "wall_s": t0.elapsed().as_secs_f64(), "result": a,
+                                }));
+                                p.line(&format!("[{:.2} s] near step {last_step}: {op} agent {k} by hand: {a}", t0.elapsed().as_secs_f64()));
+                                a
+                            }
+                            Ok(_) if world_done => "err the run is ending".to_string(),
+                            _ => format!("err bad satellite {sat} (0..{})", n - 1),
+                        },
+                        _ => format!("err expected `kill|stop|cont|restart SAT`, got {:?}", line.trim()),
+                    };
+                    let _ = wr.write_all(format!("{answer}\n").as_bytes()).await;
                 }
                 continue;
             }
@@ -530,14 +655,37 @@ async fn run_async(
                 }
             }
             Event::Agent(k, g, st) => {
-                agents_left -= 1;
-                if g != gen[k] {
+                ag.left -= 1;
+                if g != ag.gen[k] {
                     // An earlier generation (killed, then restarted): reaped now.
                     continue;
                 }
-                agent_pids[k] = None;
-                if killed[k] {
+                ag.pids[k] = None;
+                if ag.killed[k] {
                     // Killed by a fault: reaped, not a failure.
+                    ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), !world_done);
+                    continue;
+                }
+                // Killed by a signal somebody sent by hand (its pid is in pids.json):
+                // a fault too; the run goes on without it (and it can be restarted).
+                if let (false, Ok(Some(sig))) = (world_done, st.as_ref().map(|x| x.signal())) {
+                    ag.killed[k] = true;
+                    ag.stopped[k] = false;
+                    ag.write_pids(
+                        &pids_path,
+                        world_pid,
+                        control.as_ref().map(|c| c.0.as_path()),
+                        true,
+                    );
+                    manual.push(serde_json::json!({
+                        "action": "kill", "sat": k, "source": format!("signal {sig}"),
+                        "step": last_step, "at_h": last_step as f64 * s.sim.step_s / 3600.0,
+                        "wall_s": t0.elapsed().as_secs_f64(), "result": "ok",
+                    }));
+                    p.line(&format!(
+                        "[{:.2} s] near step {last_step}: agent {k} ended by signal {sig} (not by the launcher); the run goes on without it",
+                        t0.elapsed().as_secs_f64()
+                    ));
                     continue;
                 }
                 // An agent ends normally (status 0) on the world's end event, which
@@ -573,8 +721,8 @@ async fn run_async(
     if !world_done {
         signal(world_pid, libc::SIGTERM);
     }
-    for (k, pid) in agent_pids.iter().enumerate() {
-        if stopped[k] {
+    for (k, pid) in ag.pids.iter().enumerate() {
+        if ag.stopped[k] {
             // A stopped agent would not see the SIGTERM before the SIGKILL.
             signal(*pid, libc::SIGCONT);
         }
@@ -591,7 +739,7 @@ async fn run_async(
                 if !world_done {
                     signal(world_pid, libc::SIGKILL);
                 }
-                for pid in &agent_pids {
+                for pid in &ag.pids {
                     signal(*pid, libc::SIGKILL);
                 }
                 continue;
@@ -600,14 +748,18 @@ async fn run_async(
         match j {
             Some(Ok(Event::World(_))) => world_done = true,
             Some(Ok(Event::Agent(k, g, _))) => {
-                if g == gen[k] {
-                    agent_pids[k] = None;
+                if g == ag.gen[k] {
+                    ag.pids[k] = None;
                 }
             }
             Some(_) => {}
             None => break,
         }
     }
+    if let Some((path, _)) = &control {
+        let _ = fs::remove_file(path);
+    }
+    ag.write_pids(&pids_path, world_pid, None, false);
     let removed = remove_run_files(run_id.as_str());
     let wall = t0.elapsed().as_secs_f64();
     if let Some(f) = failure {
@@ -626,6 +778,11 @@ async fn run_async(
         }
         o.insert("wall_s".into(), serde_json::json!(wall));
         o.insert("spawn_s".into(), serde_json::json!(spawned_s));
+        if !manual.is_empty() {
+            if let Some(Value::Array(f)) = o.get_mut("faults") {
+                f.extend(manual);
+            }
+        }
         if let Some(r) = ready_s {
             o.insert("world_ready_s".into(), serde_json::json!(r));
         }

@@ -22,7 +22,7 @@
 mod anim;
 mod data;
 mod latency;
-mod plots;
+pub mod plots;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -63,6 +63,7 @@ enum Plot {
     Control,
     AltitudeDensity,
     InPlace,
+    LiveImage,
 }
 
 impl Plot {
@@ -73,6 +74,7 @@ impl Plot {
             Plot::Control => "control",
             Plot::AltitudeDensity => "altitude_density",
             Plot::InPlace => "in_place",
+            Plot::LiveImage => "live_image",
         }
     }
 
@@ -80,6 +82,7 @@ impl Plot {
         match self {
             Plot::ImageFinal => (1400, 800),
             Plot::Control => (1800, 1100),
+            Plot::LiveImage => (1200, 1100),
             _ => (1200, 900),
         }
     }
@@ -95,6 +98,7 @@ impl Plot {
             Plot::Control => plots::control(root, ctx),
             Plot::AltitudeDensity => plots::altitude_density(root, ctx),
             Plot::InPlace => plots::in_place(root, ctx),
+            Plot::LiveImage => plots::live_image(root, ctx),
         }
     }
 }
@@ -187,6 +191,9 @@ pub fn draw_all(dir: &Path, opts: &ReportOptions) -> Result<Vec<PathBuf>, String
         Plot::InPlace,
     ] {
         emit(dir, plot, &ctx, opts.svg, &mut written)?;
+    }
+    if plots::has_live_view(&ctx) {
+        emit(dir, Plot::LiveImage, &ctx, opts.svg, &mut written)?;
     }
     let lat_csv = dir.join("latency.csv");
     if lat_csv.is_file() {

@@ -131,12 +131,12 @@ pub fn run(a: &RunArgs) -> Result<PathBuf, String> {
         dir.display()
     ));
     let t0 = Instant::now();
-    let sim = {
+    let (sim, info) = {
         let mut cb = |d: u64, n: u64, f: f64| p.update(d, n, f);
-        inprocess::run(&s, threads(), &mut cb)?
+        inprocess::run_full(&s, threads(), &mut cb)?
     };
     let wall = t0.elapsed().as_secs_f64();
-    let summary = rundir::summary(
+    let mut summary = rundir::summary(
         &sim,
         "in-process",
         wall,
@@ -144,6 +144,17 @@ pub fn run(a: &RunArgs) -> Result<PathBuf, String> {
         0,
         Value::Array(vec![]),
     );
+    info.add_to_summary(&mut summary);
+    for f in &info.faults.log {
+        p.line(&format!(
+            "step {} ({:.3} h): fault {} sat {}: {}",
+            f["step"],
+            f["at_h"].as_f64().unwrap_or(f64::NAN),
+            f["action"].as_str().unwrap_or("?"),
+            f["sat"],
+            f["result"].as_str().unwrap_or("?")
+        ));
+    }
     p.line(&format!(
         "done in {wall:.1} s: converged_h {}, image_formed_h {}, final median error {:.0} m, in place {:.0}%, altitude {:.1} → {:.1} km{}",
         fmt_h(&summary["converged_h"]),

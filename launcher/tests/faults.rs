@@ -23,10 +23,15 @@ use common::{processes_with, run_id, tmp_dir, Guard};
 
 /// Six satellites, 2 h, 300 ms deadline, plus `faults`; written to `dir`.
 fn scenario(dir: &Path, faults: Vec<Fault>) -> PathBuf {
+    scenario_h(dir, faults, 2.0)
+}
+
+/// [`scenario`] over `hours`.
+fn scenario_h(dir: &Path, faults: Vec<Fault>, hours: f64) -> PathBuf {
     let mut s = msgs::Scenario::from_file(
         Path::new(SCENARIO),
         &[
-            "sim.duration_h=2".to_string(),
+            format!("sim.duration_h={hours}"),
             "sim.deadline_ms=300".to_string(),
             "image.pixels=[[0,0],[700,0],[0,700],[700,700],[1400,0],[1400,700]]".to_string(),
         ],
@@ -210,4 +215,176 @@ fn a_killed_agent_restarts_and_rejoins() {
     // Dead for steps 30..60, then answering again (a kill alone would miss 90).
     assert!((30..=40).contains(&m[4]), "{m:?}");
     others_quiet(&m, 4, "restart");
+}
+
+/// `skywriter fault DIR ACTION SAT`: (status, stdout + stderr).
+fn fault_cmd(dir: &Path, action: &str, sat: usize) -> (bool, String) {
+    let o = Command::new(SKYWRITER)
+        .arg("fault")
+        .arg(dir)
+        .arg(action)
+        .arg(sat.to_string())
+        .output()
+        .expect("run skywriter fault");
+    (
+        o.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
+
+fn pids(dir: &Path) -> Value {
+    fs::read_to_string(dir.join("pids.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null)
+}
+
+/// Waits until `ok(pids.json)` holds (at most 30 s).
+fn wait_pids(dir: &Path, what: &str, ok: impl Fn(&Value) -> bool) -> Value {
+    let t0 = Instant::now();
+    loop {
+        let p = pids(dir);
+        if ok(&p) {
+            return p;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "{what}: pids.json is {p}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn faults_by_hand_with_skywriter_fault_and_with_signals_to_the_listed_pids() {
+    // Agent 5 answers 100 ms late (well inside the 300 ms deadline) for the whole run:
+    // it paces the world at < 10 steps/s, so the 6 h run lasts ≥ 36 s of wall time,
+    // time to act on it by hand.
+    let mut pace = fault(0.0, 5, FaultAction::Delay);
+    pace.duration_h = Some(7.0);
+    pace.delay_ms = Some(100.0);
+    let d = tmp_dir("manual");
+    let scen = scenario_h(&d, vec![pace], 6.0);
+    let out = d.join("out");
+    let id = run_id();
+    let child = Command::new(SKYWRITER)
+        .arg("run")
+        .arg(&scen)
+        .arg("--out")
+        .arg(&out)
+        .arg("-q")
+        .arg("--run-id")
+        .arg(&id)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start skywriter");
+    let mut g = Guard::new(child, &id);
+
+    let p = wait_pids(&out, "stepping", |p| p["stepping"] == true);
+    let agent = |p: &Value, k: usize| p["agents"][k].as_u64().map(|x| x as u32);
+    let pid2 = agent(&p, 2).expect("agent 2 listed");
+    assert_eq!(p["launcher"].as_u64(), Some(g.pid() as u64));
+    assert!(p["world"].as_u64().is_some());
+
+    // kill, then restart, through the control socket.
+    let (ok, msg) = fault_cmd(&out, "kill", 2);
+    assert!(ok, "{msg}");
+    assert!(msg.contains("kill agent 2: ok"), "{msg}");
+    wait_pids(&out, "agent 2 reaped", |p| p["agents"][2].is_null());
+    assert!(!launcher::processes::pid_alive(pid2) || processes_with(&id).len() <= 7);
+    let (ok, msg) = fault_cmd(&out, "restart", 2);
+    assert!(ok, "{msg}");
+    let p = wait_pids(&out, "agent 2 restarted", |p| p["agents"][2].is_u64());
+    assert_ne!(agent(&p, 2), Some(pid2));
+    // Refused, with the reason and a non-zero exit.
+    let (ok, msg) = fault_cmd(&out, "restart", 3);
+    assert!(!ok && msg.contains("is running"), "{msg}");
+    let (ok, msg) = fault_cmd(&out, "kill", 9);
+    assert!(!ok && msg.contains("bad satellite"), "{msg}");
+    let (ok, msg) = fault_cmd(&out, "explode", 1);
+    assert!(!ok && msg.contains("unknown action"), "{msg}");
+    // stop and cont.
+    assert!(fault_cmd(&out, "stop", 1).0);
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(fault_cmd(&out, "cont", 1).0);
+    // A plain SIGKILL to a listed pid: a fault, not a failure of the run.
+    let pid4 = agent(&pids(&out), 4).expect("agent 4 listed");
+    common::kill(pid4, libc::SIGKILL);
+    wait_pids(&out, "agent 4 reaped", |p| p["agents"][4].is_null());
+
+    let st = g
+        .wait_timeout(Duration::from_secs(240))
+        .expect("the run ends");
+    let mut err = String::new();
+    use std::io::Read;
+    let _ = g
+        .child
+        .as_mut()
+        .unwrap()
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err);
+    assert!(st.success(), "skywriter run failed ({st}): {err}");
+    let t0 = Instant::now();
+    while !processes_with(&id).is_empty() && t0.elapsed() < Duration::from_secs(3) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(processes_with(&id), Vec::<u32>::new(), "processes left");
+    assert_eq!(run_files(&id), Vec::<PathBuf>::new(), "files left");
+    drop(g);
+
+    let p = pids(&out);
+    assert_eq!(p["running"], false, "{p}");
+    assert!(!out.join("control.sock").exists());
+    let (ok, msg) = fault_cmd(&out, "kill", 1);
+    assert!(!ok && msg.contains("not running"), "{msg}");
+
+    let s: Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let manual: Vec<(String, u64, String)> = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["source"].is_string() && f["result"] == "ok")
+        .map(|f| {
+            assert!(f["at_h"].is_f64() && f["step"].is_u64(), "{f}");
+            (
+                f["action"].as_str().unwrap().to_string(),
+                f["sat"].as_u64().unwrap(),
+                f["source"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let m = |a: &str, k: u64, src: &str| (a.to_string(), k, src.to_string());
+    assert_eq!(
+        manual,
+        vec![
+            m("kill", 2, "manual"),
+            m("restart", 2, "manual"),
+            m("stop", 1, "manual"),
+            m("cont", 1, "manual"),
+            m("kill", 4, "signal 9"),
+        ],
+        "{}",
+        s["faults"]
+    );
+    // The refused restart is recorded with its reason.
+    assert!(
+        s["faults"].as_array().unwrap().iter().any(|f| f["action"] == "restart"
+            && f["sat"] == 3
+            && f["result"].as_str().unwrap().starts_with("err")),
+        "{}",
+        s["faults"]
+    );
+    let missed = missed(&s);
+    assert!(missed[4] > 10, "agent 4 dead to the end: {missed:?}");
+    assert!(missed[0] <= 5, "agent 0 untouched: {missed:?}");
+    let _ = fs::remove_dir_all(&d);
 }

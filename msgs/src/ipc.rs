@@ -460,7 +460,8 @@ pub fn commands_service(
         node.service_builder(&name)
             .publish_subscribe::<CommandMsg>()
             .max_publishers(n + HEADROOM)
-            .max_subscribers(4)
+            // The world, and every agent hearing its peers' heartbeats.
+            .max_subscribers(n + HEADROOM)
             .max_nodes(n + HEADROOM)
             .subscriber_max_buffer_size(2)
             .subscriber_max_borrowed_samples(2)
@@ -486,6 +487,18 @@ pub fn commands_subscriber(s: &CommandsService) -> Result<CommandsSubscriber, St
         .buffer_size(2)
         .create()
         .map_err(|e| format!("commands subscriber: {e:?}"))
+}
+
+/// An agent's subscriber to the other agents' commands, named `port`: their command
+/// streams are its heartbeats of them (`agent::heartbeat`). Two samples per publisher
+/// are kept (the newest overwrite the oldest): only the latest step of each matters.
+pub fn heartbeat_subscriber(s: &CommandsService, port: &str) -> Result<CommandsSubscriber, String> {
+    let pn = port_name(port)?;
+    s.subscriber_builder()
+        .buffer_size(2)
+        .name(&pn)
+        .create()
+        .map_err(|e| format!("commands (heartbeat) subscriber: {e:?}"))
 }
 
 /// Opens (or creates) `R/truth` (pub/sub) for observers.

@@ -24,6 +24,12 @@ pub struct SailingConfig {
     /// …but at most this acceleration, m/s² (at low altitude k grows by orders of
     /// magnitude; a fraction of it would spiral the swarm down).
     pub hold_max_mps2: f64,
+    /// Adaptive hold (0 = off: the cap is `hold_max_mps2`): the cap is
+    /// `hold_max_mps2`·q/`hold_full_m`, q the build quantile of the swarm's out-of-plane
+    /// error amplitudes, m, clamped to [`hold_min_mps2`, `hold_max_mps2`] — the hold
+    /// spends altitude on lift authority only while the image needs it.
+    pub hold_full_m: f64,
+    pub hold_min_mps2: f64,
     /// The build phase (swarm drag at the lift level) lasts while this quantile of
     /// the swarm's out-of-plane error amplitudes exceeds `build_tol_m`…
     pub build_quantile: f64,
@@ -63,6 +69,8 @@ impl Default for SailingConfig {
             margin_drag: 0.1,
             hold_drag: 0.01,
             hold_max_mps2: 1e-4,
+            hold_full_m: 0.0,
+            hold_min_mps2: 5e-5,
             build_quantile: 0.9,
             build_tol_m: 200.0,
             budget_km: 0.0,

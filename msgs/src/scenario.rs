@@ -250,6 +250,27 @@ pub struct Launch {
     /// Gaussian error of the separation velocity, per axis.
     pub speed_sigma_mps: f64,
     pub seed: u64,
+    /// Per-satellite separation velocities (issue #8): "uniform" (every satellite gets
+    /// `speed_mps`·`direction`, the thesis) or "seeded" (on top of that, a cross-track
+    /// and radial velocity computed from the satellite's pixel so that its relative
+    /// orbit starts near the projected-circular orbit it needs: the reference's ẏ and
+    /// ż at its separation time and phase, less the swarm mean; world/src/launch.rs).
+    pub plan: LaunchPlan,
+    /// Deployer budget of the seeded part: its norm is clipped to this, m/s (the
+    /// clipped satellites are logged; `world::launch::seeded_velocities`).
+    pub plan_max_mps: f64,
+}
+
+/// `launch.plan`: how the separation velocities are chosen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaunchPlan {
+    /// Every satellite separates with the same velocity (thesis).
+    #[default]
+    Uniform,
+    /// Cross-track and radial velocities seed each pixel's out-of-plane and in-plane
+    /// oscillation (HCW: amplitude A needs ≈ nA at the right phase).
+    Seeded,
 }
 
 impl Default for Launch {
@@ -260,6 +281,8 @@ impl Default for Launch {
             direction: [1.0, 0.0, 0.0],
             speed_sigma_mps: 0.0,
             seed: 1,
+            plan: LaunchPlan::Uniform,
+            plan_max_mps: 2.0,
         }
     }
 }
@@ -287,6 +310,11 @@ pub struct Control {
     /// Relative change of the agent's orbital rate ω that triggers a new LQR design
     /// (the gain's dependence on a0 is exact scaling, DESIGN §4 / `agent::controller`).
     pub gain_update_rel: f64,
+    /// Silence after which an agent leaves a peer out of its averaging, s of simulated
+    /// time: a peer whose command stream (its heartbeat) has been quiet for longer
+    /// counts as dead or frozen until it commands again (`agent::heartbeat`). 0: never
+    /// leave anybody out (the thesis's controller averages over every separated peer).
+    pub peer_timeout_s: f64,
 }
 
 impl Default for Control {
@@ -302,6 +330,7 @@ impl Default for Control {
             gain_update_rel: 1e-2,
             relative_velocity: VelocityFrame::Rotating,
             sailing: Default::default(),
+            peer_timeout_s: 300.0,
         }
     }
 }
@@ -379,6 +408,19 @@ pub struct Sim {
     pub integrator: model::ode::Method,
     /// Largest integrator substep, s (each control step is split into equal substeps).
     pub substep_s: f64,
+    /// What the sail of a satellite without a fresh command does over the step:
+    /// `"hold"` keeps its last command (attitude, or planned force with
+    /// `actuation = "force"`); `"edge_on"` turns the sail edge-on to the flow (the least
+    /// drag and no lift: the safe attitude).
+    pub missing_command: MissingCommand,
+}
+
+/// `sim.missing_command`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissingCommand {
+    Hold,
+    EdgeOn,
 }
 
 impl Default for Sim {
@@ -389,6 +431,7 @@ impl Default for Sim {
             deadline_ms: 1000.0,
             integrator: model::ode::Method::Dp5,
             substep_s: 10.0,
+            missing_command: MissingCommand::Hold,
         }
     }
 }
@@ -776,6 +819,7 @@ impl Scenario {
         non_negative("launch.interval_s", l.interval_s)?;
         non_negative("launch.speed_mps", l.speed_mps)?;
         non_negative("launch.speed_sigma_mps", l.speed_sigma_mps)?;
+        non_negative("launch.plan_max_mps", l.plan_max_mps)?;
         let dn = l.direction.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !(dn.is_finite() && dn > 0.0) {
             return Err(err(format!(
@@ -792,6 +836,7 @@ impl Scenario {
         }
         non_negative("control.threshold_m", c.threshold_m)?;
         non_negative("control.gain_update_rel", c.gain_update_rel)?;
+        non_negative("control.peer_timeout_s", c.peer_timeout_s)?;
         non_negative(
             "navigation.position_sigma_m",
             self.navigation.position_sigma_m,

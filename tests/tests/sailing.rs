@@ -40,6 +40,12 @@ fn run(s: &Scenario) -> (Simulation, Vec<Vec<Option<Command>>>) {
             .zip(&est)
             .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
             .collect();
+        // Every agent hears every command (`control.peer_timeout_s`).
+        for a in agents.iter_mut() {
+            for c in cmds.iter().flatten() {
+                a.heard(c.sat, c.step);
+            }
+        }
         sim.step_with(&cmds);
         all.push(cmds);
     }
@@ -235,4 +241,121 @@ fn the_swarm_mean_drag_stays_within_its_budget() {
         .collect();
     let mean_frac = last.iter().map(|c| -c.force.x / c.k).sum::<f64>() / last.len() as f64;
     assert!(mean_frac < 0.2, "hold drag fraction {mean_frac:.3}");
+}
+
+#[test]
+fn recorded_drag_dv_matches_altitude_lost_and_lift_stays_below_best_lift_to_drag() {
+    // The world's own record (Simulation::dv_drag, dv_lift) instead of the agents'
+    // planned forces: Δa = −2Δv_drag/n for a near-circular orbit (point-mass gravity,
+    // osculating semimajor axis exact), and every m/s of lift costs ≥ 1/0.166 m/s of
+    // drag (eq. 6, ε = η = 0.1; the bus only adds drag).
+    let s = scenario(SIX, &["sim.duration_h=4"]);
+    let (sim, cmds) = run(&s);
+    let mu = s.earth.mu;
+    let n_sat = sim.satellites();
+    let dt = s.sim.step_s;
+    let (mut predicted, mut measured) = (0.0, 0.0);
+    for k in 0..n_sat {
+        let first = cmds.iter().position(|c| c[k].is_some()).unwrap();
+        let t_first = first as f64 * dt;
+        let s0 = sim
+            .truth
+            .iter()
+            .find(|(t, j, _)| *j == k && (*t - t_first).abs() < 1e-6)
+            .unwrap()
+            .2;
+        let a0 = sma(mu, &s0);
+        let a1 = sma(mu, &sim.prop.bodies[k].state);
+        let nn = (mu / (0.5 * (a0 + a1)).powi(3)).sqrt();
+        predicted -= 2.0 * sim.dv_drag[k] / nn;
+        measured += a1 - a0;
+        assert!(sim.dv_lift[k] > 0.0, "satellite {k} got lift");
+        assert!(
+            sim.dv_lift[k] <= 0.167 * sim.dv_drag[k],
+            "satellite {k}: lift {:.3} m/s for drag {:.3} m/s",
+            sim.dv_lift[k],
+            sim.dv_drag[k]
+        );
+    }
+    let (predicted, measured) = (predicted / n_sat as f64, measured / n_sat as f64);
+    eprintln!("Δa measured {measured:.1} m, −2Δv_drag/n {predicted:.1} m");
+    assert!(measured < -1000.0, "drag lowered the orbit: {measured} m");
+    assert!(
+        ((measured - predicted) / predicted).abs() < 0.02,
+        "Δa measured {measured:.0} m vs −2Δv_drag/n {predicted:.0} m (recorded)"
+    );
+}
+
+/// Runs a scenario with no aerodynamics and no commands for `hours`.
+fn coast(s: &Scenario) -> Simulation {
+    let mut sim = Simulation::new(s).expect("scenario");
+    let none = vec![None; sim.satellites()];
+    while !sim.done() {
+        sim.step_with(&none);
+    }
+    sim.finish();
+    sim
+}
+
+#[test]
+fn seeded_launch_gives_the_intended_hcw_amplitudes() {
+    // Each satellite of a seeded launch against the same satellite of a uniform launch
+    // (same separation point and time; only the seed differs): the difference is an HCW
+    // oscillation of amplitude |ẏ₀|/n out of plane and |ż₀|/n radially (2|ż₀|/n
+    // along-track), with ẏ₀, ż₀ the recorded seeds.
+    let text = r#"
+name = "seed"
+[image]
+pixels = [[-2800.0, 0.0], [-1400.0, 700.0], [0.0, -700.0], [700.0, 700.0], [1400.0, 0.0], [2100.0, -700.0]]
+[earth]
+gravity = "point"
+[satellite]
+aero = false
+[control]
+law = "sailing"
+[launch]
+plan_max_mps = 2.5
+"#;
+    let sets = ["sim.duration_h=1.6"];
+    let uni = coast(&scenario(text, &sets));
+    let seeded = coast(&scenario(text, &[sets[0], "launch.plan=seeded"]));
+    assert!(uni.launch_seeds.iter().all(|v| v.norm() == 0.0));
+    let n = uni.clock.omega0;
+    let (mut any_clipped, mut checked) = (false, 0);
+    for k in 0..uni.satellites() {
+        let seed = seeded.launch_seeds[k];
+        assert!(seed.x == 0.0 && seed.norm() <= 2.5 + 1e-12);
+        any_clipped |= seeded.launch_clipped[k];
+        // Largest relative excursion over the run (≥ one orbit after separation).
+        let (mut ay, mut az, mut ax) = (0.0f64, 0.0f64, 0.0f64);
+        for ((t, j, a), (_, _, b)) in uni.truth.iter().zip(&seeded.truth) {
+            if *j != k || *t < 1.0 {
+                continue;
+            }
+            let f = model::frames::OrbitalFrame::from_state(a);
+            let d = f.to_local(&(b.r - a.r));
+            ay = ay.max(d.y.abs());
+            az = az.max(d.z.abs());
+            ax = ax.max(d.x.abs());
+        }
+        let (wy, wz) = (seed.y.abs() / n, seed.z.abs() / n);
+        if wy < 300.0 {
+            continue;
+        }
+        checked += 1;
+        assert!(
+            (ay - wy).abs() < 0.03 * wy,
+            "sat {k}: y amplitude {ay:.0} m vs |ẏ₀|/n {wy:.0} m"
+        );
+        assert!(
+            (az - wz).abs() < 0.03 * wz + 5.0,
+            "sat {k}: z {az:.0} m vs {wz:.0} m"
+        );
+        assert!(
+            (ax - 4.0 * wz).abs() < 0.05 * 4.0 * wz + 10.0,
+            "sat {k}: x {ax:.0} m vs 4|ż₀|/n"
+        );
+    }
+    assert!(checked >= 4, "{checked} satellites with a sizeable seed");
+    assert!(any_clipped, "the 2.5 m/s budget clips the farthest pixels");
 }

@@ -72,6 +72,15 @@ fn altitudes(sim: &Simulation) -> (f64, f64) {
     (mean(&|t| t <= period), mean(&|t| t >= t_end - period))
 }
 
+/// {"mean", "max"} of per-satellite values (issue #8 Δv keys).
+fn stats(v: &[f64]) -> Value {
+    let n = v.len().max(1) as f64;
+    json!({
+        "mean": v.iter().sum::<f64>() / n,
+        "max": v.iter().cloned().fold(0.0, f64::max),
+    })
+}
+
 /// The summary of a finished run (DESIGN §8 keys, and more).
 pub fn summary(
     sim: &Simulation,
@@ -87,6 +96,9 @@ pub fn summary(
     let all = |i: usize| r[i].separated == n;
     let converged = settled_time(&times, |i| all(i) && r[i].image.median_m < 500.0);
     let formed = settled_time(&times, |i| all(i) && r[i].image.in_place_frac >= 0.9);
+    // The same two times for the image of the live satellites alone (issue #5).
+    let live_converged = settled_time(&times, |i| all(i) && r[i].image_live.median_m < 500.0);
+    let live_formed = settled_time(&times, |i| all(i) && r[i].image_live.in_place_frac >= 0.9);
     let last = r.last().cloned();
     let (alt0, alt1) = altitudes(sim);
     let fin = last.as_ref().map(|l| l.image.clone()).unwrap_or_default();
@@ -105,6 +117,15 @@ pub fn summary(
         "final_plane_rms_m": fin.plane_rms_m,
         "final_plane_max_m": fin.plane_max_m,
         "final_plane_p90_m": fin.plane_p90_m,
+        "live_converged_h": live_converged,
+        "live_image_formed_h": live_formed,
+        "final_live": last.as_ref().map(|l| json!({
+            "satellites": l.live,
+            "median_m": l.image_live.median_m,
+            "rms_m": l.image_live.rms_m,
+            "plane_p90_m": l.image_live.plane_p90_m,
+            "in_place_frac": l.image_live.in_place_frac,
+        })),
         "altitude_start_km": alt0,
         "altitude_end_km": alt1,
         "altitude_min_km": r.iter().map(|x| x.alt_min_km).fold(f64::INFINITY, f64::min),
@@ -115,6 +136,15 @@ pub fn summary(
         "latency_us": latency,
         "faults": faults,
         "spacing_m": sim.scenario.image.spacing_m,
+        // Issue #8: measured aerodynamic Δv per satellite (Simulation::dv_drag/dv_lift).
+        "dv_drag_mps": stats(&sim.dv_drag),
+        "dv_lift_mps": stats(&sim.dv_lift),
+        "launch_plan": {
+            "plan": format!("{:?}", sim.scenario.launch.plan).to_lowercase(),
+            "max_mps": sim.scenario.launch.plan_max_mps,
+            "seed_mps": stats(&sim.launch_seeds.iter().map(|v| v.norm()).collect::<Vec<_>>()),
+            "clipped": sim.launch_clipped.iter().filter(|c| **c).count(),
+        },
         "control_law": format!("{:?}", sim.scenario.control.law).to_lowercase(),
         "actuation": format!("{:?}", sim.scenario.control.actuation).to_lowercase(),
     })
@@ -141,7 +171,8 @@ pub fn write_truth(path: &Path, truth: &[(f64, usize, Cartesian)]) -> Result<(),
 fn write_steps(path: &Path, sim: &Simulation) -> Result<(), String> {
     let mut out = String::from(
         "step,t_s,separated,n,plane_rms_m,plane_max_m,plane_p90_m,rms_m,max_m,median_m,in_place_frac,phase,\
-         pair_ex_m,pair_ey_m,pair_ez_m,u1x,u1y,u1z,fw1x,fw1y,fw1z,fa1x,fa1y,fa1z,k1,alt_mean_km,alt_min_km,alt_max_km,rho1\n",
+         pair_ex_m,pair_ey_m,pair_ez_m,u1x,u1y,u1z,fw1x,fw1y,fw1z,fa1x,fa1y,fa1z,k1,alt_mean_km,alt_min_km,alt_max_km,rho1,\
+         live,live_median_m,live_plane_p90_m,live_in_place_frac\n",
     );
     for r in &sim.records {
         let m = &r.image;
@@ -165,6 +196,12 @@ fn write_steps(path: &Path, sim: &Simulation) -> Result<(), String> {
             arr(&r.f_wanted1),
             arr(&r.f_applied1),
             arr(&tail),
+            arr(&[
+                r.live as f64,
+                r.image_live.median_m,
+                r.image_live.plane_p90_m,
+                r.image_live.in_place_frac,
+            ]),
         ];
         out += &fields.join(",");
         out.push('\n');

@@ -4,13 +4,13 @@
 //! of processes: the in-process driver and the world process feed it commands alike.
 
 use crate::environment::Environment;
-use crate::launch::separations;
+use crate::launch::plan;
 use crate::metrics::{image_metrics, ImageMetrics};
 use crate::propagator::{Actuation, Propagator};
 use model::frames::{relative_in_frame, Cartesian, OrbitalFrame, Relative};
 use model::reference::{pair_reference, PhaseClock};
 use model::V3;
-use msgs::scenario::{Actuation as ActuationMode, Scenario};
+use msgs::scenario::{Actuation as ActuationMode, MissingCommand, Scenario};
 use msgs::{Command, Estimate, Peer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -27,6 +27,12 @@ pub struct StepRecord {
     pub t_s: f64,
     pub separated: usize,
     pub image: ImageMetrics,
+    /// Separated satellites whose agent sent a fresh command for this step (alive and
+    /// on time).
+    pub live: usize,
+    /// The image of those satellites alone (centred on them, DESIGN §7): equal to
+    /// `image` while every agent answers.
+    pub image_live: ImageMetrics,
     /// Error of satellite 2 relative to satellite 1 (indices 1 and 0), truth, in OSK of
     /// satellite 1 (thesis fig. 8, 15), m.
     pub pair_error_m: [f64; 3],
@@ -55,6 +61,8 @@ pub struct Simulation {
     pub n_steps: u64,
     pub step_s: f64,
     held: Vec<Option<Command>>,
+    /// Whether satellite k got a fresh command at the current step.
+    fresh: Vec<bool>,
     fluct_state: Vec<f64>,
     fluct: Vec<f64>,
     fluct_rng: ChaCha8Rng,
@@ -65,6 +73,40 @@ pub struct Simulation {
     pub truth: Vec<(f64, usize, Cartesian)>,
     /// Worker threads for the propagation (results do not depend on it).
     pub threads: usize,
+    /// Accumulated aerodynamic Δv of each satellite, m/s (issue #8), split into
+    /// drag = ∫ max(0, −a·v̂_air) dt (the component of the aerodynamic acceleration, sail
+    /// plus bus, against the velocity relative to the air) and lift = ∫ |a − (a·v̂_air)
+    /// v̂_air| dt (the rest: cross-track and radial). Integrated by the trapezoidal rule
+    /// over each control step from the held actuation at the step's start and end
+    /// states (satellites separated at the step's start).
+    pub dv_drag: Vec<f64>,
+    pub dv_lift: Vec<f64>,
+    /// The launch plan's seeded separation velocity of each satellite (carrier OSK at
+    /// separation, m/s; zero for `launch.plan = "uniform"`) and whether it was clipped.
+    pub launch_seeds: Vec<V3>,
+    pub launch_clipped: Vec<bool>,
+}
+
+/// Drag and lift parts (m/s², see [`Simulation::dv_drag`]) of the aerodynamic
+/// acceleration of a satellite in state `s` under actuation `act`.
+pub fn aero_parts(
+    env: &Environment,
+    slow: &crate::environment::SlowTerms,
+    act: &Actuation,
+    fluct: f64,
+    s: &Cartesian,
+) -> (f64, f64) {
+    let y = model::ode::Y::new(s.r.x, s.r.y, s.r.z, s.v.x, s.v.y, s.v.z);
+    let d = crate::propagator::rhs(env, slow, act, fluct, &y);
+    let a = V3::new(d[3], d[4], d[5]) - env.gravity.accel(&s.r);
+    let va = env.air_velocity(&s.r, &s.v);
+    let vn = va.norm();
+    if vn <= 0.0 {
+        return (0.0, a.norm());
+    }
+    let e = va / vn;
+    let along = a.dot(&e);
+    ((-along).max(0.0), (a - along * e).norm())
 }
 
 impl Simulation {
@@ -73,8 +115,8 @@ impl Simulation {
         let pixels = s.pixels().map_err(|e| e.to_string())?;
         let n = pixels.len();
         let env = Environment::from_scenario(s);
-        let launches = separations(s, &env, n, s.sim.integrator, s.sim.substep_s);
-        let prop = Propagator::new(env, s.sim.integrator, s.sim.substep_s, launches);
+        let planned = plan(s, &env, n, s.sim.integrator, s.sim.substep_s);
+        let prop = Propagator::new(env, s.sim.integrator, s.sim.substep_s, planned.separations);
         let n_steps = (s.sim.duration_h * 3600.0 / s.sim.step_s).round() as u64;
         Ok(Simulation {
             scenario: s.clone(),
@@ -85,6 +127,7 @@ impl Simulation {
             n_steps,
             step_s: s.sim.step_s,
             held: vec![None; n],
+            fresh: vec![false; n],
             fluct_state: vec![0.0; n],
             fluct: vec![1.0; n],
             fluct_rng: ChaCha8Rng::seed_from_u64(s.atmosphere.fluctuation_seed),
@@ -92,6 +135,10 @@ impl Simulation {
             records: Vec::with_capacity(n_steps as usize + 1),
             truth: Vec::with_capacity((n_steps as usize + 1) * n),
             threads: 1,
+            dv_drag: vec![0.0; n],
+            dv_lift: vec![0.0; n],
+            launch_seeds: planned.seeds,
+            launch_clipped: planned.clipped,
         })
     }
 
@@ -186,16 +233,27 @@ impl Simulation {
     /// Takes this step's commands (those for other steps are ignored); a satellite
     /// without a fresh command keeps its last one.
     pub fn apply(&mut self, cmds: &[Option<Command>]) {
+        self.fresh.iter_mut().for_each(|f| *f = false);
         for (k, c) in cmds.iter().enumerate() {
             if let Some(c) = c {
                 if c.step == self.step && k < self.held.len() {
                     self.held[k] = Some(*c);
+                    self.fresh[k] = true;
                 }
             }
         }
     }
 
+    /// Whether satellite k got a fresh command at the current step.
+    pub fn is_fresh(&self, k: usize) -> bool {
+        self.fresh.get(k).copied().unwrap_or(false)
+    }
+
     fn actuation(&self, k: usize) -> Actuation {
+        if !self.fresh[k] && self.scenario.sim.missing_command == MissingCommand::EdgeOn {
+            // The safe attitude: least drag, no lift.
+            return Actuation::Attitude(model::aero::Attitude::EDGE_ON);
+        }
         match (self.scenario.control.actuation, &self.held[k]) {
             (ActuationMode::Force, Some(c)) => Actuation::Planned {
                 force: c.force,
@@ -226,6 +284,22 @@ impl Simulation {
             t,
             self.scenario.image.spacing_m,
         );
+        let live_states: Vec<(usize, Cartesian)> = states
+            .iter()
+            .copied()
+            .filter(|(k, _)| self.fresh[*k])
+            .collect();
+        let image_live = if live_states.len() == states.len() {
+            image.clone()
+        } else {
+            image_metrics(
+                &live_states,
+                &self.pixels,
+                &self.clock,
+                t,
+                self.scenario.image.spacing_m,
+            )
+        };
         let env = &self.prop.env;
         let slow = env.slow_terms(t);
         let alts: Vec<f64> = states.iter().map(|(_, s)| env.altitude_km(&s.r)).collect();
@@ -262,6 +336,8 @@ impl Simulation {
             t_s: t,
             separated: live.len(),
             image,
+            live: live_states.len(),
+            image_live,
             pair_error_m,
             u1: [c0.u.x, c0.u.y, c0.u.z],
             f_wanted1: [c0.force.x, c0.force.y, c0.force.z],
@@ -279,8 +355,32 @@ impl Simulation {
     pub fn advance(&mut self) {
         let acts: Vec<Actuation> = (0..self.satellites()).map(|k| self.actuation(k)).collect();
         let t1 = (self.step + 1) as f64 * self.step_s;
+        let t0 = self.t();
+        let before: Vec<Option<(f64, f64)>> = {
+            let slow = self.prop.env.slow_terms(t0);
+            (0..self.satellites())
+                .map(|k| {
+                    let b = &self.prop.bodies[k];
+                    b.separated.then(|| {
+                        aero_parts(&self.prop.env, &slow, &acts[k], self.fluct[k], &b.state)
+                    })
+                })
+                .collect()
+        };
         self.prop
             .advance_parallel(t1, &acts, &self.fluct, self.threads);
+        {
+            let slow = self.prop.env.slow_terms(t1);
+            let dt = t1 - t0;
+            for (k, b0) in before.iter().enumerate() {
+                if let Some((d0, l0)) = b0 {
+                    let s1 = self.prop.bodies[k].state;
+                    let (d1, l1) = aero_parts(&self.prop.env, &slow, &acts[k], self.fluct[k], &s1);
+                    self.dv_drag[k] += 0.5 * (d0 + d1) * dt;
+                    self.dv_lift[k] += 0.5 * (l0 + l1) * dt;
+                }
+            }
+        }
         self.step += 1;
         let a = &self.scenario.atmosphere;
         if a.fluctuation_sigma > 0.0 {

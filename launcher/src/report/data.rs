@@ -104,11 +104,16 @@ pub struct Steps {
     pub alt_min_km: Vec<f64>,
     pub alt_max_km: Vec<f64>,
     pub rho1: Vec<f64>,
+    /// Satellites with a fresh command (empty for runs written before issue #5).
+    pub live: Vec<f64>,
+    /// The image of the live satellites alone: median 3-D error and fraction in place.
+    pub live_median_m: Vec<f64>,
+    pub live_in_place_frac: Vec<f64>,
 }
 
 /// The columns of `steps.csv` as the simulation writes them.
 #[cfg(test)]
-pub const STEPS_COLUMNS: [&str; 29] = [
+pub const STEPS_COLUMNS: [&str; 33] = [
     "step",
     "t_s",
     "separated",
@@ -138,6 +143,10 @@ pub const STEPS_COLUMNS: [&str; 29] = [
     "alt_min_km",
     "alt_max_km",
     "rho1",
+    "live",
+    "live_median_m",
+    "live_plane_p90_m",
+    "live_in_place_frac",
 ];
 
 impl Steps {
@@ -169,7 +178,15 @@ impl Steps {
         ];
         let mut c = read_columns(path, &USED)?;
         let t_h = c.take(0).into_iter().map(|t| t / 3600.0).collect();
+        let (live, live_median_m, live_in_place_frac) =
+            match read_columns(path, &["live", "live_median_m", "live_in_place_frac"]) {
+                Ok(mut l) => (l.take(0), l.take(1), l.take(2)),
+                Err(_) => Default::default(),
+            };
         Ok(Steps {
+            live,
+            live_median_m,
+            live_in_place_frac,
             t_h,
             n: c.take(1),
             plane_rms_m: c.take(2),
@@ -272,6 +289,8 @@ pub struct Summary {
     pub converged_h: Option<f64>,
     pub image_formed_h: Option<f64>,
     pub spacing_m: Option<f64>,
+    /// The faults injected: (time h, action, satellite).
+    pub faults: Vec<(f64, String, usize)>,
 }
 
 impl Summary {
@@ -300,6 +319,21 @@ impl Summary {
             converged_h: num("converged_h"),
             image_formed_h: num("image_formed_h"),
             spacing_m: num("spacing_m").filter(|s| *s > 0.0),
+            faults: v
+                .get("faults")
+                .and_then(|f| f.as_array())
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|f| {
+                            Some((
+                                f.get("at_h")?.as_f64()?,
+                                f.get("action")?.as_str()?.to_string(),
+                                f.get("sat")?.as_u64()? as usize,
+                            ))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
         })
     }
 }

@@ -331,6 +331,8 @@ pub struct Panel<'a> {
     /// A filled band between two curves: (lower, upper, colour, label).
     pub band: Option<(Vec<f64>, Vec<f64>, RGBColor, String)>,
     pub legend_pos: SeriesLabelPosition,
+    /// Vertical event lines: (time h, legend label — empty: none, colour).
+    pub vlines: Vec<(f64, String, RGBColor)>,
 }
 
 impl<'a> Panel<'a> {
@@ -344,6 +346,7 @@ impl<'a> Panel<'a> {
             hlines: Vec::new(),
             band: None,
             legend_pos: SeriesLabelPosition::UpperRight,
+            vlines: Vec::new(),
         }
     }
 }
@@ -686,6 +689,20 @@ where
         }
     }
 
+    for (h, label, color) in &p.vlines {
+        if *h >= xw.0 && *h <= xw.1 {
+            let style = ShapeStyle::from(*color).stroke_width(2);
+            let anno = chart
+                .draw_series(LineSeries::new(vec![(*h, ylo), (*h, yhi)], style))
+                .map_err(er)?;
+            if !label.is_empty() {
+                anno.label(label.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+                legend = true;
+            }
+        }
+    }
+
     if !has_data {
         let mid_x = 0.5 * (xw.0 + xw.1);
         let mid_y = if log {
@@ -941,6 +958,107 @@ pub fn in_place<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) ->
     err.y = YRange::Log;
     err.caption = Some("position errors of the pixels (log scale)".into());
     draw_panel(&panels[1], ctx, &err)
+}
+
+/// The faults of the run as vertical lines, one legend entry per kind
+/// (`kill (5, 17, 40)`), coloured by kind.
+fn fault_lines(ctx: &Ctx) -> Vec<(f64, String, RGBColor)> {
+    let kinds: [(&str, &str, RGBColor); 6] = [
+        ("kill", "kill", C_RED),
+        ("stop", "stop", C_ORANGE),
+        ("cont", "cont", C_BROWN),
+        ("restart", "restart", C_GREEN),
+        ("delay", "delay", C_PURPLE),
+        ("delay_end", "delay end", C_GREY),
+    ];
+    let mut v = Vec::new();
+    for (action, name, color) in kinds {
+        let of: Vec<&(f64, String, usize)> = ctx
+            .summary
+            .faults
+            .iter()
+            .filter(|f| f.1 == action)
+            .collect();
+        let sats: Vec<String> = of.iter().map(|f| f.2.to_string()).collect();
+        for (i, f) in of.iter().enumerate() {
+            let label = if i == 0 {
+                format!("{name} (sat {})", sats.join(", "))
+            } else {
+                String::new()
+            };
+            v.push((f.0, label, color));
+        }
+    }
+    v
+}
+
+/// Whether a run has something to show in [`live_image`]: faults, or steps where some
+/// agent did not answer.
+pub fn has_live_view(ctx: &Ctx) -> bool {
+    let st = ctx.steps;
+    !ctx.summary.faults.is_empty()
+        || st
+            .live
+            .iter()
+            .zip(&st.n)
+            .any(|(l, n)| l.is_finite() && l < n)
+}
+
+/// Plot 6 (runs with faults): the image of the live satellites (those whose agent
+/// answered the step) against the image of all, with the faults marked.
+pub fn live_image<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) -> R {
+    let area = header(
+        root,
+        &format!("{} — the image of the live satellites and of all", ctx.name),
+        &ctx.subtitle(),
+    )?;
+    let st = ctx.steps;
+    let t = &st.t_h;
+    let lines = fault_lines(ctx);
+    let panels = area.split_evenly((3, 1));
+    let pct = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| x * 100.0).collect() };
+    let mut top = Panel::new(
+        "in place (%)",
+        vec![
+            Series::new("all satellites", t, pct(&st.in_place_frac), C_GREY),
+            Series::new("live satellites", t, pct(&st.live_in_place_frac), C_BLUE),
+        ],
+    );
+    top.y = YRange::Fixed(0.0, 102.0);
+    top.hlines = vec![(90.0, "90 %".into(), C_LIGHT)];
+    top.vlines = lines.clone();
+    top.legend_pos = SeriesLabelPosition::UpperLeft;
+    top.caption = Some("fraction of pixels in place".into());
+    draw_panel(&panels[0], ctx, &top)?;
+    let mut err = Panel::new(
+        "median error (m)",
+        vec![
+            Series::new("all satellites", t, st.median_m.clone(), C_GREY),
+            Series::new("live satellites", t, st.live_median_m.clone(), C_BLUE),
+        ],
+    );
+    err.y = YRange::Log;
+    err.hlines = vec![(500.0, "500 m".into(), C_LIGHT)];
+    err.vlines = lines
+        .iter()
+        .map(|(h, _, c)| (*h, String::new(), *c))
+        .collect();
+    err.caption = Some("median 3-D position error (log scale)".into());
+    draw_panel(&panels[1], ctx, &err)?;
+    let mut n = Panel::new(
+        "satellites",
+        vec![
+            Series::new("separated", t, st.n.clone(), C_GREY),
+            Series::new("answering (live)", t, st.live.clone(), C_BLUE),
+        ],
+    );
+    n.vlines = lines
+        .iter()
+        .map(|(h, _, c)| (*h, String::new(), *c))
+        .collect();
+    n.legend_pos = SeriesLabelPosition::LowerRight;
+    n.caption = Some("satellites whose agent answered the step".into());
+    draw_panel(&panels[2], ctx, &n)
 }
 
 // ---------------------------------------------------------------------------
@@ -1206,4 +1324,256 @@ pub fn image_final<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx)
     }
     draw_image_chart(&area, px, ctx.summary.spacing_m, None, false, true, 1.0)?;
     Ok(())
+}
+
+// ---- Issue #8 (sailing controller) plots: drawn by `launcher/examples/sailing_plots.rs`
+// (tools/sailing_plots.sh), not by `skywriter report`.
+
+/// One setting of the issue-#8 trade-off plot: its group (colour), altitude lost, km,
+/// and time to image, h (None: no image within the run).
+pub struct TradePoint {
+    pub group: String,
+    pub alt_lost_km: f64,
+    pub image_h: Option<f64>,
+}
+
+const TRADE_COLORS: [RGBColor; 6] = [C_BLUE, C_ORANGE, C_GREEN, C_RED, C_PURPLE, C_BROWN];
+
+/// Issue #8: time to image against altitude spent, one marker per setting (hollow at
+/// the top edge: no image within `horizon_h`), with vertical lines at the altitude
+/// budget's floors (`floors`: km and label).
+pub fn sailing_tradeoff<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    points: &[TradePoint],
+    floors: &[(f64, String)],
+    horizon_h: f64,
+) -> R {
+    root.fill(&WHITE).map_err(er)?;
+    let xmax = points
+        .iter()
+        .map(|p| p.alt_lost_km)
+        .chain(floors.iter().map(|f| f.0))
+        .fold(0.0, f64::max)
+        * 1.1;
+    let ytop = horizon_h * 1.08;
+    let mut ch = ChartBuilder::on(root)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..xmax, 0.0..ytop)
+        .map_err(er)?;
+    ch.configure_mesh()
+        .x_desc("altitude lost (km)")
+        .y_desc("time to image, image_formed_h (h)")
+        .light_line_style(C_LIGHT.mix(0.3))
+        .draw()
+        .map_err(er)?;
+    for (i, (x, label)) in floors.iter().enumerate() {
+        let col = if i == 0 { BLACK } else { C_GREY };
+        ch.draw_series(LineSeries::new(
+            vec![(*x, 0.0), (*x, ytop)],
+            ShapeStyle::from(&col).stroke_width(2),
+        ))
+        .map_err(er)?
+        .label(label.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    ch.draw_series(LineSeries::new(
+        vec![(0.0, horizon_h), (xmax, horizon_h)],
+        C_GREY.mix(0.5),
+    ))
+    .map_err(er)?;
+    let mut groups: Vec<&str> = Vec::new();
+    for p in points {
+        if !groups.contains(&p.group.as_str()) {
+            groups.push(&p.group);
+        }
+    }
+    for (gi, g) in groups.iter().enumerate() {
+        let col = TRADE_COLORS[gi % TRADE_COLORS.len()];
+        let formed: Vec<Xy> = points
+            .iter()
+            .filter(|p| p.group == *g)
+            .filter_map(|p| p.image_h.map(|h| (p.alt_lost_km, h)))
+            .collect();
+        let missed: Vec<Xy> = points
+            .iter()
+            .filter(|p| p.group == *g && p.image_h.is_none())
+            .map(|p| (p.alt_lost_km, horizon_h * 1.04))
+            .collect();
+        ch.draw_series(formed.iter().map(|&c| Circle::new(c, 5, col.filled())))
+            .map_err(er)?
+            .label(g.to_string())
+            .legend(move |(x, y)| Circle::new((x + 9, y), 5, col.filled()));
+        ch.draw_series(
+            missed
+                .iter()
+                .map(|&c| Circle::new(c, 5, col.stroke_width(2))),
+        )
+        .map_err(er)?;
+    }
+    ch.draw_series(std::iter::once(Text::new(
+        "hollow: no image within the run",
+        (xmax * 0.02, horizon_h * 1.0),
+        (FONT, 13).into_font().color(&C_GREY),
+    )))
+    .map_err(er)?;
+    ch.configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(C_LIGHT)
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(er)
+}
+
+/// One satellite of the issue-#8 lift-phasing plot: times, h; commanded lateral
+/// (cross-track) acceleration, m/s²; out-of-plane error velocity ė_y, m/s.
+pub struct PhasingSeries {
+    pub label: String,
+    pub t_h: Vec<f64>,
+    pub ay: Vec<f64>,
+    pub ey_dot: Vec<f64>,
+}
+
+/// Issue #8: for a few satellites, the commanded cross-track acceleration and −ė_y,
+/// each normalized by its largest magnitude, over time: in phase when the lift works.
+pub fn sailing_lift_phasing<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    series: &[PhasingSeries],
+) -> R {
+    root.fill(&WHITE).map_err(er)?;
+    let (top, rest) = root.split_vertically(32);
+    top.draw(&Text::new(
+        title.to_string(),
+        (10, 6),
+        (FONT, 19).into_font(),
+    ))
+    .map_err(er)?;
+    let panels = rest.split_evenly((series.len().max(1), 1));
+    for (s, area) in series.iter().zip(panels.iter()) {
+        let amax = s.ay.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-30);
+        let vmax = s
+            .ey_dot
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-30);
+        let (t0, t1) = time_range(&s.t_h);
+        let mut ch = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "{}: a_y / {:.2e} m/s² and −ė_y / {:.2} m/s",
+                    s.label, amax, vmax
+                ),
+                (FONT, 14),
+            )
+            .margin(6)
+            .x_label_area_size(28)
+            .y_label_area_size(40)
+            .build_cartesian_2d(t0..t1, -1.1..1.1)
+            .map_err(er)?;
+        ch.configure_mesh()
+            .x_desc("t (h)")
+            .light_line_style(C_LIGHT.mix(0.3))
+            .draw()
+            .map_err(er)?;
+        let v: Vec<Xy> = s
+            .t_h
+            .iter()
+            .zip(&s.ey_dot)
+            .map(|(t, v)| (*t, -v / vmax))
+            .collect();
+        let a: Vec<Xy> = s
+            .t_h
+            .iter()
+            .zip(&s.ay)
+            .map(|(t, v)| (*t, v / amax))
+            .collect();
+        ch.draw_series(LineSeries::new(v, C_GREY.stroke_width(2)))
+            .map_err(er)?
+            .label("−ė_y (normalized)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], C_GREY.stroke_width(2)));
+        ch.draw_series(LineSeries::new(a, C_RED.stroke_width(1)))
+            .map_err(er)?
+            .label("commanded a_y (normalized)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], C_RED));
+        ch.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(C_LIGHT)
+            .label_font((FONT, 12))
+            .draw()
+            .map_err(er)?;
+    }
+    Ok(())
+}
+
+/// One run of the issue-#8 altitude plot: label, times, h, mean altitude, km, and the
+/// end of its build phase, h.
+pub struct AltitudeRun {
+    pub label: String,
+    pub t_h: Vec<f64>,
+    pub alt_km: Vec<f64>,
+    pub build_end_h: Option<f64>,
+}
+
+/// Issue #8: the swarm's mean altitude over time for a few runs, the end of each
+/// build phase marked.
+pub fn sailing_altitude<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    runs: &[AltitudeRun],
+) -> R {
+    root.fill(&WHITE).map_err(er)?;
+    let all_t: Vec<f64> = runs.iter().flat_map(|r| r.t_h.iter().copied()).collect();
+    let (t0, t1) = time_range(&all_t);
+    let (a0, a1) = pad_range(
+        finite_minmax(runs.iter().flat_map(|r| r.alt_km.iter())),
+        0.05,
+    );
+    let mut ch = ChartBuilder::on(root)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(t0..t1, a0..a1)
+        .map_err(er)?;
+    ch.configure_mesh()
+        .x_desc("t (h)")
+        .y_desc("mean altitude of the swarm (km)")
+        .light_line_style(C_LIGHT.mix(0.3))
+        .draw()
+        .map_err(er)?;
+    for (i, r) in runs.iter().enumerate() {
+        let col = TRADE_COLORS[i % TRADE_COLORS.len()];
+        let pts = decimate(
+            r.t_h
+                .iter()
+                .copied()
+                .zip(r.alt_km.iter().copied())
+                .collect(),
+            (t1 - t0) / 600.0,
+        );
+        ch.draw_series(LineSeries::new(pts, col.stroke_width(2)))
+            .map_err(er)?
+            .label(r.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+        if let Some(tb) = r.build_end_h {
+            ch.draw_series(LineSeries::new(
+                vec![(tb, a0), (tb, a1)],
+                ShapeStyle::from(&col.mix(0.6)).stroke_width(1),
+            ))
+            .map_err(er)?;
+        }
+    }
+    ch.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(C_LIGHT)
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(er)
 }

@@ -1,0 +1,282 @@
+//! Issue #8 plots and trade-off table (docs/sailing.md): runs the sailing scenarios in
+//! this process (world core + one controller per satellite, like `skywriter run
+//! --in-process`), then draws with `launcher::report::plots`:
+//!
+//! * `sailing_tradeoff.png` — time to image against altitude lost, one point per
+//!   setting, with the altitude budget's floors;
+//! * `sailing_lift_phasing.png` — commanded cross-track acceleration against −ė_y for
+//!   three satellites of the best 350 km run (in phase: the lift builds amplitude);
+//! * `sailing_altitude.png` — mean altitude over time of the best runs.
+//!
+//! Usage (from the workspace root; tools/sailing_plots.sh):
+//! `cargo run --release -p launcher --example sailing_plots -- OUT_DIR`.
+//! Prints the trade-off points as a markdown table on stdout.
+
+use agent::Controller;
+use launcher::report::plots::{self, AltitudeRun, PhasingSeries, TradePoint};
+use msgs::{Command, Scenario};
+use plotters::prelude::*;
+use rayon::prelude::*;
+use world::Simulation;
+
+/// What one run gives the plots.
+struct Run {
+    summary: serde_json::Value,
+    t_h: Vec<f64>,
+    alt_km: Vec<f64>,
+    build_end_h: Option<f64>,
+    phasing: Vec<PhasingSeries>,
+}
+
+fn run(path: &str, sets: &[&str], watch: &[usize]) -> Run {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let s =
+        Scenario::from_file(std::path::Path::new(path), &sets).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let mut agents: Vec<Controller> = (0..sim.satellites())
+        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
+        .collect();
+    let mut phasing: Vec<PhasingSeries> = watch
+        .iter()
+        .map(|k| PhasingSeries {
+            label: format!("satellite {k}"),
+            t_h: vec![],
+            ay: vec![],
+            ey_dot: vec![],
+        })
+        .collect();
+    let mut build_end_h = None;
+    let t0 = std::time::Instant::now();
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        for a in agents.iter_mut() {
+            for c in cmds.iter().flatten() {
+                a.heard(c.sat, c.step);
+            }
+        }
+        if build_end_h.is_none() && agents[0].sailing.built {
+            build_end_h = Some(sim.t() / 3600.0);
+        }
+        for (p, &k) in phasing.iter_mut().zip(watch) {
+            if let Some(c) = &cmds[k] {
+                p.t_h.push(sim.t() / 3600.0);
+                p.ay.push(c.force.y);
+                p.ey_dot.push(agents[k].sailing.last.error_v.y);
+            }
+        }
+        sim.step_with(&cmds);
+    }
+    sim.finish();
+    let summary = world::rundir::summary(
+        &sim,
+        "in-process",
+        t0.elapsed().as_secs_f64(),
+        serde_json::Value::Null,
+        0,
+        serde_json::json!([]),
+    );
+    Run {
+        summary,
+        t_h: sim.records.iter().map(|r| r.t_s / 3600.0).collect(),
+        alt_km: sim.records.iter().map(|r| r.alt_mean_km).collect(),
+        build_end_h,
+        phasing,
+    }
+}
+
+fn f(v: &serde_json::Value) -> Option<f64> {
+    v.as_f64()
+}
+
+fn main() {
+    let out =
+        std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "docs/img".into()));
+    std::fs::create_dir_all(&out).expect("output directory");
+    let b350 = "scenarios/ipm-350km-best.toml";
+    let b300 = "scenarios/ipm-300km-best.toml";
+    let seeded = "launch.plan=seeded";
+    // (group, scenario, --set values)
+    let mut settings: Vec<(&str, &str, Vec<String>)> = Vec::new();
+    let with = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    for b in ["90", "110", "125", "140", "160"] {
+        settings.push((
+            "350 km, θ 32°, continuous",
+            b350,
+            with(&[&format!("control.sailing.budget_km={b}")]),
+        ));
+    }
+    for b in ["120", "140"] {
+        settings.push((
+            "350 km, arcs ±45°",
+            b350,
+            with(&[
+                &format!("control.sailing.budget_km={b}"),
+                "control.sailing.arc_deg=45",
+            ]),
+        ));
+    }
+    for b in ["100", "120", "140"] {
+        settings.push((
+            "350 km, seeded launch 2 m/s",
+            b350,
+            with(&[&format!("control.sailing.budget_km={b}"), seeded]),
+        ));
+    }
+    for b in ["60", "80", "100"] {
+        settings.push((
+            "350 km, 500 m spacing",
+            b350,
+            with(&[
+                &format!("control.sailing.budget_km={b}"),
+                "image.spacing_m=500",
+            ]),
+        ));
+    }
+    for b in ["80", "90", "100"] {
+        settings.push((
+            "300 km, uniform launch",
+            b300,
+            with(&[
+                &format!("control.sailing.budget_km={b}"),
+                "launch.plan=uniform",
+            ]),
+        ));
+    }
+    for b in ["80", "90", "100"] {
+        settings.push((
+            "300 km, seeded launch 2 m/s",
+            b300,
+            with(&[&format!("control.sailing.budget_km={b}"), seeded]),
+        ));
+    }
+    let runs: Vec<(TradePoint, String)> = settings
+        .par_iter()
+        .map(|(g, scen, sets)| {
+            let sets: Vec<&str> = sets.iter().map(|s| s.as_str()).collect();
+            let r = run(scen, &sets, &[]);
+            let s = &r.summary;
+            let lost =
+                f(&s["altitude_start_km"]).unwrap_or(0.0) - f(&s["altitude_end_km"]).unwrap_or(0.0);
+            let row = format!(
+                "| {g} | {} | {} | {} | {:.2} | {:.0} | {:.1} | {:.1} | {} |",
+                sets.join(" "),
+                f(&s["converged_h"])
+                    .map(|v| format!("{v:.1}"))
+                    .unwrap_or("—".into()),
+                f(&s["image_formed_h"])
+                    .map(|v| format!("{v:.1}"))
+                    .unwrap_or("—".into()),
+                f(&s["final_in_place_frac"]).unwrap_or(0.0),
+                lost,
+                f(&s["dv_drag_mps"]["mean"]).unwrap_or(0.0),
+                f(&s["dv_lift_mps"]["mean"]).unwrap_or(0.0),
+                f(&s["reentry_h"])
+                    .map(|v| format!("{v:.1}"))
+                    .unwrap_or("—".into()),
+            );
+            let image_h = if s["reentry_h"].is_null() {
+                f(&s["image_formed_h"])
+            } else {
+                None
+            };
+            (
+                TradePoint {
+                    group: g.to_string(),
+                    alt_lost_km: lost,
+                    image_h,
+                },
+                row,
+            )
+        })
+        .collect();
+    println!("| group | --set | converged_h | image_formed_h | final in place | alt lost km | Δv_drag m/s | Δv_lift m/s | re-entry h |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (_, row) in &runs {
+        println!("{row}");
+    }
+    let points: Vec<TradePoint> = runs.into_iter().map(|r| r.0).collect();
+    // docs/sailing.md "Budget": 90th-percentile pixel of the 700 m image ≈ 5.5 km of
+    // amplitude to build; 12 km of altitude per km at the impulsive floor (best L/D),
+    // 19 km per km continuous at best L/D.
+    let floors = vec![
+        (
+            66.0,
+            "floor: impulsive lift at best L/D (p90 pixel, 700 m)".to_string(),
+        ),
+        (
+            105.0,
+            "continuous bang-bang at best L/D (p90, 700 m)".to_string(),
+        ),
+        (47.0, "floor, 500 m spacing (p90)".to_string()),
+    ];
+    let png = out.join("sailing_tradeoff.png");
+    {
+        let root = BitMapBackend::new(&png, (900, 560)).into_drawing_area();
+        plots::sailing_tradeoff(
+            &root,
+            "«ИПМ», real sails: time to image vs altitude lost (40 h runs)",
+            &points,
+            &floors,
+            40.0,
+        )
+        .expect("plot");
+        root.present().expect("png");
+    }
+    // The best runs: phasing and altitude.
+    let best = run(b350, &[], &[0, 28, 57]);
+    let best_seeded = run(b350, &[seeded], &[]);
+    let best300 = run(b300, &[], &[]);
+    let png = out.join("sailing_lift_phasing.png");
+    {
+        let root = BitMapBackend::new(&png, (900, 640)).into_drawing_area();
+        let cut = |p: &PhasingSeries| {
+            let n = p.t_h.iter().take_while(|t| **t <= 6.0).count();
+            PhasingSeries {
+                label: p.label.clone(),
+                t_h: p.t_h[..n].to_vec(),
+                ay: p.ay[..n].to_vec(),
+                ey_dot: p.ey_dot[..n].to_vec(),
+            }
+        };
+        let series: Vec<PhasingSeries> = best.phasing.iter().map(cut).collect();
+        plots::sailing_lift_phasing(
+            &root,
+            "ipm-350km-best: commanded cross-track acceleration vs −ė_y (first 6 h)",
+            &series,
+        )
+        .expect("plot");
+        root.present().expect("png");
+    }
+    let png = out.join("sailing_altitude.png");
+    {
+        let root = BitMapBackend::new(&png, (900, 500)).into_drawing_area();
+        let a = |label: &str, r: &Run| AltitudeRun {
+            label: format!(
+                "{label}: image {}",
+                f(&r.summary["image_formed_h"])
+                    .map(|v| format!("{v:.1} h"))
+                    .unwrap_or("—".into())
+            ),
+            t_h: r.t_h.clone(),
+            alt_km: r.alt_km.clone(),
+            build_end_h: r.build_end_h,
+        };
+        plots::sailing_altitude(
+            &root,
+            "Mean altitude of the swarm (vertical lines: end of the build phase)",
+            &[
+                a("ipm-350km-best", &best),
+                a("ipm-350km-best, seeded launch", &best_seeded),
+                a("ipm-300km-best", &best300),
+            ],
+        )
+        .expect("plot");
+        root.present().expect("png");
+    }
+    eprintln!("wrote {}", out.display());
+}

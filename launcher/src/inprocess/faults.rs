@@ -1,0 +1,187 @@
+//! The scenario's `[[faults]]` in the in-process mode: the operations of the
+//! processes mode (DESIGN §8, issue #5) carried out on the cores, at the same step
+//! boundaries and deterministically (no wall clock):
+//!
+//! - `kill`: the agent's controller is dropped; it answers nothing;
+//! - `stop` … `cont`: the controller is kept but answers nothing (a frozen agent that
+//!   wakes up with its old state);
+//! - `delay`: the agent still computes and publishes (its peers hear its command
+//!   stream) but its answers reach the world after the deadline: discarded, counted late;
+//! - `restart`: a killed agent gets a new controller (nothing remembered) at that step.
+//!
+//! A satellite without a fresh command flies by `sim.missing_command`, as in the world
+//! process.
+
+use msgs::scenario::{FaultEvent, FaultOp, Scenario};
+use serde_json::{json, Value};
+
+/// What an agent is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgentState {
+    Running,
+    Stopped,
+    Killed,
+}
+
+/// The schedule being carried out, and its record.
+#[derive(Clone, Debug)]
+pub struct FaultDriver {
+    schedule: Vec<FaultEvent>,
+    next: usize,
+    delay_ms: Vec<Option<f64>>,
+    duration_h: Vec<Option<f64>>,
+    pub state: Vec<AgentState>,
+    pub delayed: Vec<bool>,
+    /// One entry per operation carried out (the `faults` list of summary.json).
+    pub log: Vec<Value>,
+    pub missed_by_agent: Vec<u64>,
+    pub late_by_agent: Vec<u64>,
+    /// Answers the world would have waited for in vain (see `missed_commands` in
+    /// summary.json): from stopped or late agents, and once per kill.
+    pub missed_expected: u64,
+}
+
+/// What changed at a step boundary.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Changes {
+    pub killed: Vec<usize>,
+    pub restarted: Vec<usize>,
+}
+
+impl FaultDriver {
+    pub fn new(s: &Scenario, n: usize) -> Result<Self, String> {
+        Ok(Self {
+            schedule: s.fault_schedule(n)?,
+            next: 0,
+            delay_ms: s.faults.iter().map(|f| f.delay_ms).collect(),
+            duration_h: s.faults.iter().map(|f| f.duration_h).collect(),
+            state: vec![AgentState::Running; n],
+            delayed: vec![false; n],
+            log: Vec::new(),
+            missed_by_agent: vec![0; n],
+            late_by_agent: vec![0; n],
+            missed_expected: 0,
+        })
+    }
+
+    /// Carries out the operations due at `step` (simulated time `t_s`).
+    pub fn due(&mut self, step: u64, t_s: f64) -> Changes {
+        let mut ch = Changes::default();
+        while self.next < self.schedule.len() && self.schedule[self.next].step <= step {
+            let ev = self.schedule[self.next];
+            self.next += 1;
+            let k = ev.sat;
+            let st = &mut self.state[k];
+            let result = match ev.op {
+                FaultOp::Kill if *st != AgentState::Killed => {
+                    *st = AgentState::Killed;
+                    self.delayed[k] = false;
+                    ch.killed.push(k);
+                    "ok".to_string()
+                }
+                FaultOp::Stop if *st == AgentState::Running => {
+                    *st = AgentState::Stopped;
+                    "ok".to_string()
+                }
+                FaultOp::Cont if *st == AgentState::Stopped => {
+                    *st = AgentState::Running;
+                    "ok".to_string()
+                }
+                FaultOp::Restart if *st == AgentState::Killed => {
+                    *st = AgentState::Running;
+                    ch.restarted.push(k);
+                    "ok".to_string()
+                }
+                FaultOp::Restart => {
+                    format!("err agent {k} is running (restart needs a kill first)")
+                }
+                FaultOp::DelayStart | FaultOp::DelayEnd => {
+                    self.delayed[k] = ev.op == FaultOp::DelayStart;
+                    "ok".to_string()
+                }
+                _ => format!("err agent {k} is not running"),
+            };
+            let mut j = json!({
+                "fault": ev.fault,
+                "action": ev.op.as_str(),
+                "sat": k,
+                "step": step,
+                "at_h": t_s / 3600.0,
+                "result": result,
+            });
+            if ev.op == FaultOp::DelayStart {
+                j["delay_ms"] = json!(self.delay_ms[ev.fault]);
+            }
+            if matches!(ev.op, FaultOp::Stop | FaultOp::DelayStart) {
+                j["duration_h"] = json!(self.duration_h[ev.fault]);
+            }
+            self.log.push(j);
+        }
+        ch
+    }
+
+    /// Whether agent k computes a command this step (running, late or not).
+    pub fn computes(&self, k: usize) -> bool {
+        self.state[k] == AgentState::Running
+    }
+
+    /// Whether agent k's command reaches the world in time.
+    pub fn on_time(&self, k: usize) -> bool {
+        self.computes(k) && !self.delayed[k]
+    }
+
+    /// The scheduled operations never reached (after the end of the run).
+    pub fn not_reached(&self) -> usize {
+        self.schedule.len() - self.next
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario() -> Scenario {
+        Scenario::from_file(
+            std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../scenarios/ipm-350km-faults.toml"
+            )),
+            &[],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_faults_scenario_walks_through_every_state() {
+        let s = scenario();
+        let mut d = FaultDriver::new(&s, 58).unwrap();
+        assert_eq!(d.due(299, 0.0), Changes::default());
+        let ch = d.due(300, 5.0 * 3600.0);
+        assert_eq!(ch.killed, vec![5, 17, 40]);
+        assert!(!d.computes(5) && !d.computes(17) && d.computes(23));
+        d.due(480, 0.0);
+        assert_eq!(d.state[23], AgentState::Stopped);
+        d.due(540, 0.0);
+        assert_eq!(d.state[23], AgentState::Running);
+        let ch = d.due(600, 0.0);
+        assert_eq!(ch.restarted, vec![17]);
+        assert!(d.on_time(17) && !d.on_time(5));
+        d.due(720, 0.0);
+        assert!(d.computes(31) && !d.on_time(31));
+        d.due(840, 0.0);
+        assert!(d.on_time(31));
+        assert_eq!(d.log.len(), 8);
+        assert!(d.log.iter().all(|j| j["result"] == "ok"), "{:?}", d.log);
+        assert_eq!(d.not_reached(), 0);
+    }
+
+    #[test]
+    fn a_restart_of_a_running_agent_is_refused_and_recorded() {
+        let mut s = scenario();
+        s.faults.retain(|f| f.sat == 17 && f.at_h == 10.0);
+        let mut d = FaultDriver::new(&s, 58).unwrap();
+        let ch = d.due(600, 0.0);
+        assert!(ch.restarted.is_empty());
+        assert!(d.log[0]["result"].as_str().unwrap().starts_with("err"));
+    }
+}
