@@ -10,12 +10,16 @@
 //! while the step's simulated time is in the window ([`Scenario::delay_ms_at`]).
 //! With `control.peer_timeout_s` > 0 it also subscribes to the other agents' commands
 //! (their heartbeats) and drains them before each command, so that peers which went
-//! silent are left out of its averaging ([`crate::heartbeat`]).
+//! silent are left out of its averaging ([`crate::heartbeat`]). With
+//! `sim.wait = "spin"` it polls the estimates subscriber for up to `sim.spin_us`
+//! before each blocking wait ([`msgs::wait`]); Interrupt and termination handling of
+//! the WaitSet are unchanged.
 
 use crate::Controller;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_END, EV_HELLO};
+use msgs::wait::Wait;
 use msgs::Scenario;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -115,6 +119,8 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
         .attach_notification(&listener)
         .map_err(|e| format!("waitset attach: {e:?}"))?;
 
+    // The same strategy as the world's (same scenario, same machine).
+    let (wait, _) = Wait::resolve(s.sim.wait, s.sim.spin_us, n, msgs::wait::cores());
     let t0 = Instant::now();
     let mut last_step: Option<u64> = None;
     let mut seen_world = false;
@@ -176,6 +182,13 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
             notifier
                 .notify()
                 .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
+        }
+        // `sim.wait = "spin"`: poll the subscriber before blocking.
+        if wait.spin_until(None, || {
+            sub.has_samples()
+                .map_err(|e| format!("poll estimates: {e:?}"))
+        })? {
+            continue;
         }
         let mut woke = false;
         let mut end = false;

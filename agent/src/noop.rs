@@ -1,15 +1,25 @@
 //! `skywriter-agent --noop` (issue #6, `skywriter bench latency`): the agent loop of
 //! [`crate::client`] — same services, ports, WaitSet wait (no busy polling) and
 //! drain-before-wait — with the controller replaced by nothing: every new estimates
-//! sample is answered at once with a [`CommandMsg`] carrying the time stamps.
+//! sample is answered at once with a [`CommandMsg`] carrying the time stamps. With a
+//! spinning [`Wait`] it polls the subscriber before each blocking wait, as the real
+//! agent does. `CommandMsg::k` carries how long the agent's previous `notify()` took
+//! (ns), for the bench's notify-cost figures.
 
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, EV_END, EV_HELLO};
+use msgs::wait::Wait;
 
 /// Runs agent `sat` of `n` until the world's end event, a termination request, or the
 /// world process `world_pid` is gone.
-pub fn run(run_id: &str, sat: usize, n: usize, world_pid: Option<u32>) -> Result<(), String> {
+pub fn run(
+    run_id: &str,
+    sat: usize,
+    n: usize,
+    world_pid: Option<u32>,
+    wait: Wait,
+) -> Result<(), String> {
     ipc::quiet_logs();
     let run = RunId::new(run_id)?;
     let cfg = ipc::config(&run, n)?;
@@ -34,6 +44,7 @@ pub fn run(run_id: &str, sat: usize, n: usize, world_pid: Option<u32>) -> Result
         .attach_notification(&listener)
         .map_err(|e| format!("waitset attach: {e:?}"))?;
     let mut last_step: Option<u64> = None;
+    let mut last_notify_ns = 0u64;
     loop {
         while let Some(smp) = sub
             .receive()
@@ -54,13 +65,22 @@ pub fn run(run_id: &str, sat: usize, n: usize, world_pid: Option<u32>) -> Result
                 t_world_send_ns: h.t_send_ns,
                 t_agent_recv_ns: t_recv,
                 t_agent_send_ns: ipc::monotonic_ns(),
+                k: last_notify_ns as f64,
                 ..Default::default()
             };
             publ.send_copy(m)
                 .map_err(|e| format!("step {}: send command: {e:?}", h.step))?;
+            let t = ipc::monotonic_ns();
             notifier
                 .notify()
                 .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
+            last_notify_ns = ipc::monotonic_ns().saturating_sub(t);
+        }
+        if wait.spin_until(None, || {
+            sub.has_samples()
+                .map_err(|e| format!("poll estimates: {e:?}"))
+        })? {
+            continue;
         }
         let mut woke = false;
         let mut end = false;

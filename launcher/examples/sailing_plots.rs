@@ -93,7 +93,15 @@ fn f(v: &serde_json::Value) -> Option<f64> {
     v.as_f64()
 }
 
+/// The report's embedded font (plotters' `ab_glyph` text has no system fonts).
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
 fn main() {
+    for style in [FontStyle::Normal, FontStyle::Bold] {
+        if plotters::style::register_font(plots::FONT, style, FONT_BYTES).is_err() {
+            panic!("embedded font DejaVuSans.ttf is not a valid font");
+        }
+    }
     let out =
         std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "docs/img".into()));
     std::fs::create_dir_all(&out).expect("output directory");
@@ -233,7 +241,7 @@ fn main() {
     let best300 = run(b300, &[], &[]);
     let png = out.join("sailing_lift_phasing.png");
     {
-        let root = BitMapBackend::new(&png, (900, 640)).into_drawing_area();
+        let root = BitMapBackend::new(&png, (900, 600)).into_drawing_area();
         let cut = |p: &PhasingSeries| {
             let n = p.t_h.iter().take_while(|t| **t <= 6.0).count();
             PhasingSeries {

@@ -8,7 +8,14 @@
 //! * **iox-event**: iceoryx2's bare publish-subscribe ping-pong between this process
 //!   and a `skywriter bench-peer iox` child, both blocking on an event listener;
 //! * **iox-poll**: the same, both busy-polling their subscriber (no events);
-//! * **uds**: a Unix-domain stream socket ping-pong (std only) with `bench-peer uds`.
+//! * **uds**: a Unix-domain stream socket ping-pong (std only) with `bench-peer uds`;
+//! * **iox-fanout**: for every protocol run with N > 1, iceoryx2's bare fan-out at the
+//!   same N and payload: one publisher (this process) → N `bench-peer iox-fan`
+//!   subscriber processes → N replies, every side blocking on an event listener — the
+//!   least that N agents in lockstep can cost.
+//!
+//! The protocol runs once per `--wait` strategy (`block`, `spin`, `auto`: the
+//! scenario's `sim.wait`, [`msgs::wait`]).
 //!
 //! Every message carries CLOCK_MONOTONIC stamps (send, peer receive, peer reply), so
 //! every series has world→agent (ping one way), agent→world (reply one way) and the
@@ -19,6 +26,7 @@
 use crate::processes::{find_exe, pid_alive, remove_run_files, sweep_stale};
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, CommandMsg, RunId};
+use msgs::wait::WaitMode;
 use plotters::prelude::*;
 use serde_json::{json, Value};
 use std::fs;
@@ -114,12 +122,19 @@ pub struct LatencyArgs {
     pub out: PathBuf,
     /// Skip the bare baselines.
     pub no_baselines: bool,
+    /// Wait strategies of the protocol runs (`sim.wait`).
+    pub waits: Vec<WaitMode>,
+    /// Spin time, µs (`sim.spin_us`).
+    pub spin_us: f64,
 }
 
 /// One measured series.
 struct Series {
     name: String,
     kind: &'static str,
+    /// The protocol's wait strategy ("block" for the event-driven baselines, "poll"
+    /// for the busy-polling one, "-" for the socket).
+    wait: &'static str,
     agents: usize,
     payload: usize,
     payload_spec: String,
@@ -242,7 +257,13 @@ fn read_json(p: &Path) -> Result<Value, String> {
 }
 
 /// The protocol with N no-op agents.
-fn protocol(n: usize, spec: Payload, a: &LatencyArgs, dir: &Path) -> Result<Series, String> {
+fn protocol(
+    n: usize,
+    spec: Payload,
+    wait: WaitMode,
+    a: &LatencyArgs,
+    dir: &Path,
+) -> Result<Series, String> {
     let bytes = spec.bytes(n);
     let run = RunId::fresh();
     fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -264,6 +285,7 @@ fn protocol(n: usize, spec: Payload, a: &LatencyArgs, dir: &Path) -> Result<Seri
             .args(["--warmup", &a.warmup.to_string()])
             .args(["--payload", &bytes.to_string()])
             .args(["--startup-timeout-s", &(30.0 + n as f64 / 5.0).to_string()])
+            .args(["--wait", wait.as_str(), "--spin-us", &a.spin_us.to_string()])
             .stdout(Stdio::null())
             .stderr(wl),
     )?;
@@ -275,6 +297,7 @@ fn protocol(n: usize, spec: Payload, a: &LatencyArgs, dir: &Path) -> Result<Seri
                 .args(["--noop", "--run-id", run.as_str()])
                 .args(["--sat", &k.to_string(), "--agents", &n.to_string()])
                 .args(["--world-pid", &wpid.to_string()])
+                .args(["--wait", wait.as_str(), "--spin-us", &a.spin_us.to_string()])
                 .stdout(Stdio::null())
                 .stderr(err),
         )?;
@@ -306,10 +329,13 @@ fn protocol(n: usize, spec: Payload, a: &LatencyArgs, dir: &Path) -> Result<Seri
     kids.end();
     let lat = read_json(&dir.join("latency.json"))?;
     let csv = fs::read_to_string(dir.join("latency.csv")).unwrap_or_default();
-    let extra = json!({"wall_s": wall, "run": lat.get("run").cloned()});
+    let extra = json!({
+        "wall_s": wall, "run": lat.get("run").cloned(), "notify": lat.get("notify").cloned(),
+    });
     Ok(Series {
-        name: format!("protocol N={n} {bytes} B"),
+        name: format!("protocol N={n} {bytes} B {}", wait.as_str()),
         kind: "protocol",
+        wait: wait.as_str(),
         agents: n,
         payload: bytes,
         payload_spec: spec.label(),
@@ -332,10 +358,14 @@ pub struct Stamp {
     pub t_send_ns: u64,
     pub t_recv_ns: u64,
     pub t_reply_ns: u64,
+    /// The replying peer (fan-out).
+    pub from: u64,
 }
 
 /// The end marker.
 pub const END: u64 = u64::MAX;
+/// A fan-out peer's hello (all its ports exist).
+pub const HELLO: u64 = u64::MAX - 1;
 /// Bytes of a reply (as an agent's command).
 pub const REPLY: usize = std::mem::size_of::<CommandMsg>();
 
@@ -352,7 +382,22 @@ struct IoxPorts {
 
 /// Ports of one side: publishes on `tx`, subscribes to `rx`.
 fn iox_ports(run: &RunId, me: &str, tx: &str, rx: &str, len: usize) -> Result<IoxPorts, String> {
-    let cfg = ipc::config(run, 2)?;
+    iox_ports_n(run, me, tx, rx, len, 1)
+}
+
+/// [`iox_ports`] for services shared by `n` peers (fan-out): room for n + 1
+/// publishers/subscribers/listeners/notifiers; the publisher's preallocation capped
+/// as the estimates publisher's ([`ipc::ESTIMATE_SEGMENT_BYTES`]).
+fn iox_ports_n(
+    run: &RunId,
+    me: &str,
+    tx: &str,
+    rx: &str,
+    len: usize,
+    n: usize,
+) -> Result<IoxPorts, String> {
+    let cap = n + 1;
+    let cfg = ipc::config(run, cap)?;
     // As ipc::node, but leaving SIGINT/SIGTERM to this module's handler.
     let nn = NodeName::new(me).map_err(|e| format!("node name {me:?}: {e:?}"))?;
     let node = NodeBuilder::new()
@@ -366,9 +411,9 @@ fn iox_ports(run: &RunId, me: &str, tx: &str, rx: &str, len: usize) -> Result<Io
         node.service_builder(&name)
             .publish_subscribe::<[u8]>()
             .user_header::<Stamp>()
-            .max_publishers(2)
-            .max_subscribers(2)
-            .max_nodes(4)
+            .max_publishers(cap)
+            .max_subscribers(cap)
+            .max_nodes(cap + 2)
             .subscriber_max_buffer_size(1)
             .subscriber_max_borrowed_samples(1)
             .history_size(0)
@@ -380,9 +425,9 @@ fn iox_ports(run: &RunId, me: &str, tx: &str, rx: &str, len: usize) -> Result<Io
         let name = run.service(what)?;
         node.service_builder(&name)
             .event()
-            .max_listeners(2)
-            .max_notifiers(2)
-            .max_nodes(4)
+            .max_listeners(cap)
+            .max_notifiers(cap)
+            .max_nodes(cap + 2)
             .event_id_max_value(ipc::EV_MAX)
             .open_or_create()
             .map_err(|e| format!("event service {what}: {e:?}"))
@@ -402,6 +447,9 @@ fn iox_ports(run: &RunId, me: &str, tx: &str, rx: &str, len: usize) -> Result<Io
         .initial_max_slice_len(len.max(1))
         .allocation_strategy(AllocationStrategy::Static)
         .max_loaned_samples(1)
+        .override_sample_preallocation(move |worst| {
+            worst.min((ipc::ESTIMATE_SEGMENT_BYTES / len.max(1)).max(8))
+        })
         .create()
         .map_err(|e| format!("publisher: {e:?}"))?;
     let notifier = ipc::notifier(&txe, me)?;
@@ -415,7 +463,10 @@ fn iox_ports(run: &RunId, me: &str, tx: &str, rx: &str, len: usize) -> Result<Io
 }
 
 impl IoxPorts {
-    fn send(&self, len: usize, h: Stamp, notify: bool) -> Result<(), String> {
+    /// Sends a `len`-byte message with header `h` (send time stamped when 0, reply
+    /// time when `u64::MAX`) and notifies when `notify`; returns how long the
+    /// `notify()` took, ns (0 without).
+    fn send(&self, len: usize, h: Stamp, notify: bool) -> Result<u64, String> {
         let s = self
             .publ
             .loan_slice_uninit(len.max(1))
@@ -431,11 +482,13 @@ impl IoxPorts {
         *s.user_header_mut() = h;
         s.send().map_err(|e| format!("send: {e:?}"))?;
         if notify {
+            let t = ipc::monotonic_ns();
             self.notifier
                 .notify()
                 .map_err(|e| format!("notify: {e:?}"))?;
+            return Ok(ipc::monotonic_ns().saturating_sub(t).max(1));
         }
-        Ok(())
+        Ok(0)
     }
 
     /// The next message (its header and the receive time); blocks on the listener
@@ -485,14 +538,15 @@ pub fn peer_iox(run_id: &str, payload: usize, event: bool) -> Result<(), String>
                 seq: h.seq,
                 t_send_ns: h.t_send_ns,
                 t_recv_ns: t_recv,
-                t_reply_ns: u64::MAX,
+                    t_reply_ns: u64::MAX,
+                from: 0,
             },
             event,
         )?;
     }
 }
 
-fn record(lat: &mut Latency, h: &Stamp, recv: u64) {
+fn record_stamp(lat: &mut Latency, h: &Stamp, recv: u64) {
     let m = CommandMsg {
         t_world_send_ns: h.t_send_ns,
         t_agent_recv_ns: h.t_recv_ns,
@@ -506,6 +560,7 @@ fn finish(lat: &Latency, name: String, kind: &'static str, bytes: usize, extra: 
     Series {
         name,
         kind,
+        wait: "-",
         agents: 1,
         payload: bytes,
         payload_spec: format!("{bytes} B"),
@@ -537,10 +592,11 @@ fn bare_iox(bytes: usize, event: bool, a: &LatencyArgs) -> Result<Series, String
         }
     }
     let mut lat = Latency::new();
+    let mut notify = Latency::new().round_trip;
     let t_loop = Instant::now();
     for seq in 0..a.warmup + a.steps {
         stopped()?;
-        p.send(
+        let ns = p.send(
             bytes,
             Stamp {
                 seq,
@@ -548,11 +604,14 @@ fn bare_iox(bytes: usize, event: bool, a: &LatencyArgs) -> Result<Series, String
             },
             event,
         )?;
+        if ns > 0 && seq >= a.warmup {
+            notify.saturating_record(ns);
+        }
         loop {
             let (h, t) = p.recv(event, None)?.expect("blocking receive");
             if h.seq == seq {
                 if seq >= a.warmup {
-                    record(&mut lat, &h, t);
+                    record_stamp(&mut lat, &h, t);
                 }
                 break;
             }
@@ -572,13 +631,189 @@ fn bare_iox(bytes: usize, event: bool, a: &LatencyArgs) -> Result<Series, String
     drop(p);
     remove_run_files(run.as_str());
     let kind = if event { "iox-event" } else { "iox-poll" };
-    Ok(finish(
+    let mut s = finish(
         &lat,
         format!("{kind} {bytes} B"),
         kind,
         bytes,
-        json!({"loop_s": loop_s}),
-    ))
+        json!({"loop_s": loop_s, "notify": Latency::percentiles_us(&notify)}),
+    );
+    s.wait = if event { "block" } else { "poll" };
+    Ok(s)
+}
+
+/// `skywriter bench-peer iox-fan`: fan-out pong `index` of `n`: subscribes to
+/// `fan-ping`, answers every ping on `fan-pong` (one publisher per peer), blocking
+/// on its listener in between, until the end marker.
+pub fn peer_iox_fan(run_id: &str, index: usize, n: usize) -> Result<(), String> {
+    ipc::quiet_logs();
+    let run = RunId::new(run_id)?;
+    let me = ipc::agent_name(index);
+    let p = iox_ports_n(&run, &me, "fan-pong", "fan-ping", REPLY, n)?;
+    let hello = Stamp {
+        seq: HELLO,
+        from: index as u64,
+        t_send_ns: 1,
+        ..Default::default()
+    };
+    p.send(REPLY, hello, true)?;
+    loop {
+        let Some((h, t_recv)) = p.recv(true, None)? else {
+            continue;
+        };
+        if h.seq == END {
+            return Ok(());
+        }
+        if h.seq == HELLO {
+            // The ping side asks again (it has not heard every hello yet).
+            p.send(REPLY, hello, true)?;
+            continue;
+        }
+        p.send(
+            REPLY,
+            Stamp {
+                seq: h.seq,
+                t_send_ns: h.t_send_ns,
+                t_recv_ns: t_recv,
+                t_reply_ns: u64::MAX,
+                from: index as u64,
+            },
+            true,
+        )?;
+    }
+}
+
+/// iceoryx2's bare fan-out to `n` peer processes and back (event-driven).
+fn bare_fanout(n: usize, bytes: usize, a: &LatencyArgs) -> Result<Series, String> {
+    let run = RunId::fresh();
+    let p = iox_ports_n(&run, "ping", "fan-ping", "fan-pong", bytes, n)?;
+    let mut kids = Children::new(Some(&run));
+    let exe = exe_skywriter()?;
+    for k in 0..n {
+        kids.spawn(
+            &format!("skywriter bench-peer iox-fan --index {k}"),
+            Command::new(&exe)
+                .args(["bench-peer", "iox-fan", "--run-id", run.as_str()])
+                .args(["--index", &k.to_string(), "--agents", &n.to_string()])
+                .stdout(Stdio::null()),
+        )?;
+    }
+    // Start-up: every peer's hello. Peers that said hello before this side's
+    // publisher saw their subscriber are asked again (a HELLO ping) until all answer.
+    let mut seen = vec![false; n];
+    let mut count = 0usize;
+    let t0 = Instant::now();
+    let limit = Duration::from_secs_f64(30.0 + n as f64 / 5.0);
+    while count < n {
+        stopped()?;
+        kids.check()?;
+        if t0.elapsed() > limit {
+            return Err(format!(
+                "bench-peer iox-fan: {count} of {n} peers started within {limit:?}"
+            ));
+        }
+        while let Some(smp) = p.sub.receive().map_err(|e| format!("receive: {e:?}"))? {
+            let h = *smp.user_header();
+            let k = h.from as usize;
+            if h.seq == HELLO && k < n && !seen[k] {
+                seen[k] = true;
+                count += 1;
+            }
+        }
+        if count < n {
+            let _ = p.listener.timed_wait(|_| {}, Duration::from_millis(50));
+            p.send(
+                bytes,
+                Stamp {
+                    seq: HELLO,
+                    t_send_ns: 1,
+                    ..Default::default()
+                },
+                true,
+            )?;
+        }
+    }
+    let mut lat = Latency::new();
+    let mut notify = Latency::new().round_trip;
+    let mut gather = Latency::new().round_trip;
+    let mut missed = 0u64;
+    let t_loop = Instant::now();
+    for seq in 0..a.warmup + a.steps {
+        stopped()?;
+        let record = seq >= a.warmup;
+        let t_send = ipc::monotonic_ns();
+        let ns = p.send(
+            bytes,
+            Stamp {
+                seq,
+                t_send_ns: t_send,
+                ..Default::default()
+            },
+            true,
+        )?;
+        if record {
+            notify.saturating_record(ns);
+        }
+        seen.iter_mut().for_each(|x| *x = false);
+        let mut got = 0usize;
+        let t_deadline = Instant::now() + Duration::from_secs(10);
+        while got < n {
+            while let Some(smp) = p.sub.receive().map_err(|e| format!("receive: {e:?}"))? {
+                let h = *smp.user_header();
+                drop(smp);
+                let t = ipc::monotonic_ns();
+                let k = h.from as usize;
+                if h.seq == seq && k < n && !seen[k] {
+                    seen[k] = true;
+                    got += 1;
+                    if record {
+                        record_stamp(&mut lat, &h, t);
+                    }
+                }
+            }
+            if got >= n {
+                if record {
+                    gather.saturating_record(ipc::monotonic_ns().saturating_sub(t_send));
+                }
+                break;
+            }
+            let now = Instant::now();
+            if now >= t_deadline {
+                missed += (n - got) as u64;
+                break;
+            }
+            let _ = p.listener.timed_wait(|_| {}, t_deadline - now);
+        }
+    }
+    let loop_s = t_loop.elapsed().as_secs_f64();
+    p.send(
+        bytes,
+        Stamp {
+            seq: END,
+            ..Default::default()
+        },
+        true,
+    )?;
+    kids.wait_all(Duration::from_secs(2));
+    kids.end();
+    drop(p);
+    remove_run_files(run.as_str());
+    let total = a.warmup + a.steps;
+    let mut s = finish(
+        &lat,
+        format!("iox-fanout N={n} {bytes} B"),
+        "iox-fanout",
+        bytes,
+        json!({
+            "loop_s": loop_s, "steps_per_s": total as f64 / loop_s.max(1e-9),
+            "missed_replies": missed,
+            "notify": Latency::percentiles_us(&notify),
+            "step_gather": Latency::percentiles_us(&gather),
+        }),
+    );
+    s.agents = n;
+    s.wait = "block";
+    Ok(s)
 }
 
 // ---------------------------------------------------------------------------
@@ -600,6 +835,7 @@ fn get(buf: &[u8]) -> Stamp {
         t_send_ns: w(1),
         t_recv_ns: w(2),
         t_reply_ns: w(3),
+        from: 0,
     }
 }
 
@@ -675,7 +911,7 @@ fn bare_uds(bytes: usize, a: &LatencyArgs) -> Result<Series, String> {
             s.read_exact(&mut back).map_err(|e| format!("read: {e}"))?;
             let t = ipc::monotonic_ns();
             if seq >= a.warmup {
-                record(&mut lat, &get(&back), t);
+                record_stamp(&mut lat, &get(&back), t);
             }
         }
         let loop_s = t_loop.elapsed().as_secs_f64();
@@ -767,41 +1003,69 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
                 series.push(s);
             }
         }
+        // Bare fan-out at the protocol's N > 1 and payloads.
+        let mut done: Vec<(usize, usize)> = Vec::new();
+        for spec in &a.payloads {
+            for &n in a.agents.iter().filter(|n| **n > 1) {
+                let b = spec.bytes(n);
+                if !done.contains(&(n, b)) {
+                    done.push((n, b));
+                    let s = bare_fanout(n, b, a)?;
+                    println!("{}", row(&s));
+                    series.push(s);
+                }
+            }
+        }
     }
     for spec in &a.payloads {
         for &n in &a.agents {
-            let dir = a.out.join(format!("protocol-n{n}-b{}", spec.bytes(n)));
-            let s = protocol(n, *spec, a, &dir)?;
-            println!("{}", row(&s));
-            series.push(s);
+            for &w in &a.waits {
+                let dir = a
+                    .out
+                    .join(format!("protocol-n{n}-b{}-{}", spec.bytes(n), w.as_str()));
+                let s = protocol(n, *spec, w, a, &dir)?;
+                println!("{}", row(&s));
+                series.push(s);
+            }
         }
     }
     // Ratios and targets.
-    let find = |kind: &str, n: usize, b: usize| {
+    let find = |kind: &str, wait: &str, n: usize, b: usize| {
         series
             .iter()
-            .find(|s| s.kind == kind && s.agents == n && s.payload == b)
+            .find(|s| s.kind == kind && s.wait == wait && s.agents == n && s.payload == b)
+    };
+    let r = |x: Option<&Series>, y: Option<&Series>, q: &str| -> Option<f64> {
+        Some(pct(x?, "round_trip", q)? / pct(y?, "round_trip", q)?)
+    };
+    let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or("-".into());
+    let both = |x: Option<&Series>, y: Option<&Series>| {
+        json!({"p50": r(x, y, "p50"), "p99": r(x, y, "p99")})
     };
     let mut ratios = Vec::new();
     for &b in &baseline_bytes {
-        let ev = find("iox-event", 1, b);
-        let poll = find("iox-poll", 1, b);
-        let uds = find("uds", 1, b);
-        let r = |x: Option<&Series>, y: Option<&Series>, q: &str| -> Option<f64> {
-            Some(pct(x?, "round_trip", q)? / pct(y?, "round_trip", q)?)
-        };
-        let proto = find("protocol", 1, b);
+        let ev = find("iox-event", "block", 1, b);
+        let poll = find("iox-poll", "poll", 1, b);
+        let uds = find("uds", "-", 1, b);
+        let proto = find("protocol", "block", 1, b);
+        let spin = find("protocol", "spin", 1, b).or(find("protocol", "auto", 1, b));
         let v = json!({
             "payload_bytes": b,
-            "protocol_n1_over_iox_event": {"p50": r(proto, ev, "p50"), "p99": r(proto, ev, "p99")},
-            "iox_poll_over_uds": {"p50": r(poll, uds, "p50"), "p99": r(poll, uds, "p99")},
-            "iox_event_over_uds": {"p50": r(ev, uds, "p50"), "p99": r(ev, uds, "p99")},
+            "protocol_n1_over_iox_event": both(proto, ev),
+            "protocol_spin_n1_over_iox_poll": both(spin, poll),
+            "protocol_spin_n1_over_uds": both(spin, uds),
+            "protocol_spin_n1_over_protocol_block_n1": both(spin, proto),
+            "iox_poll_over_uds": both(poll, uds),
+            "iox_event_over_uds": both(ev, uds),
         });
-        let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or("-".into());
         println!(
-            "ratios at {b} B (round trip p50, p99): protocol N=1 / bare iox event = {} , {} (target ≤ 1.5); iox busy-poll / uds = {} , {}; iox event / uds = {} , {}",
+            "ratios at {b} B (round trip p50, p99): protocol N=1 block / bare iox event = {} , {} (target ≤ 1.5); protocol N=1 spin / bare iox busy-poll = {} , {} (target ≤ 3); spin / uds = {} , {} (target < 1); iox busy-poll / uds = {} , {}; iox event / uds = {} , {}",
             f(r(proto, ev, "p50")),
             f(r(proto, ev, "p99")),
+            f(r(spin, poll, "p50")),
+            f(r(spin, poll, "p99")),
+            f(r(spin, uds, "p50")),
+            f(r(spin, uds, "p99")),
             f(r(poll, uds, "p50")),
             f(r(poll, uds, "p99")),
             f(r(ev, uds, "p50")),
@@ -809,14 +1073,30 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         );
         ratios.push(v);
     }
+    for s in series.iter().filter(|s| s.kind == "protocol" && s.agents > 1) {
+        let Some(fan) = find("iox-fanout", "block", s.agents, s.payload) else {
+            continue;
+        };
+        println!(
+            "ratio {} / bare iox fan-out (round trip p50, p99): {} , {}",
+            s.name,
+            f(r(Some(s), Some(fan), "p50")),
+            f(r(Some(s), Some(fan), "p99")),
+        );
+        ratios.push(json!({
+            "payload_bytes": s.payload, "agents": s.agents, "wait": s.wait,
+            "protocol_over_iox_fanout": both(Some(s), Some(fan)),
+        }));
+    }
     for s in series
         .iter()
         .filter(|s| s.kind == "protocol" && s.agents == 256)
     {
         let p99 = pct(s, "round_trip", "p99");
         println!(
-            "target N=256 ({} B): round-trip p99 {:.0} µs < 10 ms: {}",
+            "target N=256 ({} B, {}): round-trip p99 {:.0} µs < 10 ms: {}",
             s.payload,
+            s.wait,
             p99.unwrap_or(f64::NAN),
             if p99.is_some_and(|v| v < 10_000.0) {
                 "met"
@@ -824,6 +1104,12 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
                 "NOT met"
             }
         );
+    }
+    for s in &series {
+        let nf = s.extra.get("notify");
+        if let Some(nf) = nf.filter(|v| !v.is_null()) {
+            println!("notify cost µs, {}: {nf}", s.name);
+        }
     }
     let host = json!({
         "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
@@ -834,9 +1120,11 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         "unit": "us",
         "steps": a.steps,
         "warmup": a.warmup,
+        "spin_us": a.spin_us,
+        "waits": a.waits.iter().map(|w| w.as_str()).collect::<Vec<_>>(),
         "host": host,
         "series": series.iter().map(|s| json!({
-            "name": s.name, "kind": s.kind, "agents": s.agents,
+            "name": s.name, "kind": s.kind, "wait": s.wait, "agents": s.agents,
             "payload_bytes": s.payload, "payload": s.payload_spec,
             "latency": s.lat, "extra": s.extra,
         })).collect::<Vec<_>>(),

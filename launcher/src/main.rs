@@ -136,6 +136,13 @@ enum BenchCmd {
         /// Skip the bare iceoryx2 and socket baselines.
         #[arg(long)]
         no_baselines: bool,
+        /// Wait strateg(y/ies) of the protocol runs, comma-separated: block, spin, auto
+        /// (as the scenario's sim.wait).
+        #[arg(long, default_value = "block")]
+        wait: String,
+        /// Spin time before blocking with --wait spin/auto, µs (as sim.spin_us).
+        #[arg(long, default_value_t = msgs::wait::DEFAULT_SPIN_US)]
+        spin_us: f64,
     },
 }
 
@@ -149,6 +156,15 @@ enum PeerCmd {
         payload: usize,
         #[arg(long)]
         poll: bool,
+    },
+    /// iceoryx2 fan-out pong number `index` of `agents` (blocking on a listener).
+    IoxFan {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        index: usize,
+        #[arg(long)]
+        agents: usize,
     },
     /// Unix-domain socket pong.
     Uds {
@@ -221,6 +237,8 @@ fn main() -> ExitCode {
                     payload,
                     out,
                     no_baselines,
+                    wait,
+                    spin_us,
                 },
         } => parse_list(&agents, |x| {
             x.parse::<usize>()
@@ -230,7 +248,15 @@ fn main() -> ExitCode {
         })
         .and_then(|agents| {
             let payloads = parse_list(&payload, launcher::latency::Payload::parse)?;
+            let waits = parse_list(&wait, |w| {
+                msgs::wait::WaitMode::parse(w).map_err(|e| format!("--{e}"))
+            })?;
+            if !(0.0..=msgs::wait::MAX_SPIN_US).contains(&spin_us) {
+                return Err(format!("--spin-us {spin_us}: must be in 0 … 1e6"));
+            }
             launcher::latency::run(&launcher::latency::LatencyArgs {
+                waits,
+                spin_us,
                 agents,
                 payloads,
                 steps,
@@ -245,6 +271,11 @@ fn main() -> ExitCode {
                 payload,
                 poll,
             } => launcher::latency::peer_iox(&run_id, payload, !poll),
+            PeerCmd::IoxFan {
+                run_id,
+                index,
+                agents,
+            } => launcher::latency::peer_iox_fan(&run_id, index, agents),
             PeerCmd::Uds { path, payload } => launcher::latency::peer_uds(&path, payload),
         },
         Cmd::Run {

@@ -23,6 +23,7 @@ mod anim;
 mod data;
 mod latency;
 pub mod plots;
+pub mod sweep;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -1,6 +1,6 @@
 //! `skywriter sweep SCENARIO --param KEY=V1,V2,... [--set KEY=VALUE]... [--out DIR]`:
 //! one in-process run per value, spread over the cores, and a table (CSV and
-//! Markdown) of what came out.
+//! Markdown) of what came out, and its plot (`sweep.png`, report::sweep).
 
 use crate::{inprocess, rundir};
 use msgs::Scenario;
@@ -15,18 +15,27 @@ pub struct Row {
     pub summary: Value,
 }
 
-/// Columns of the table: (header, summary key).
+/// Columns of the table: (header, JSON pointer into summary.json). The `live_`
+/// columns are the image of the satellites whose agent answers (equal to the others
+/// without faults).
 pub const COLUMNS: &[(&str, &str)] = &[
-    ("converged_h", "converged_h"),
-    ("image_formed_h", "image_formed_h"),
-    ("final_median_m", "final_median_m"),
-    ("final_rms_m", "final_rms_m"),
-    ("final_max_m", "final_max_m"),
-    ("final_in_place_frac", "final_in_place_frac"),
-    ("altitude_start_km", "altitude_start_km"),
-    ("altitude_end_km", "altitude_end_km"),
-    ("reentry_h", "reentry_h"),
+    ("converged_h", "/converged_h"),
+    ("image_formed_h", "/image_formed_h"),
+    ("final_median_m", "/final_median_m"),
+    ("final_rms_m", "/final_rms_m"),
+    ("final_max_m", "/final_max_m"),
+    ("final_in_place_frac", "/final_in_place_frac"),
+    ("live_final_median_m", "/final_live/median_m"),
+    ("live_final_in_place_frac", "/final_live/in_place_frac"),
+    ("altitude_start_km", "/altitude_start_km"),
+    ("altitude_end_km", "/altitude_end_km"),
+    ("reentry_h", "/reentry_h"),
 ];
+
+/// A summary value by JSON pointer (null when absent).
+fn at<'a>(summary: &'a Value, pointer: &str) -> &'a Value {
+    summary.pointer(pointer).unwrap_or(&Value::Null)
+}
 
 fn cell(v: &Value) -> String {
     match v {
@@ -83,15 +92,17 @@ pub fn sweep(
             .zip(values.par_iter())
             .map(|(sc, v)| {
                 let t0 = Instant::now();
-                let out = inprocess::run(sc, 1, &mut |_, _, _| {}).map(|sim| {
-                    rundir::summary(
+                let out = inprocess::run_full(sc, 1, &mut |_, _, _| {}).map(|(sim, info)| {
+                    let mut sm = rundir::summary(
                         &sim,
                         "in-process",
                         t0.elapsed().as_secs_f64(),
                         Value::Null,
                         0,
                         Value::Array(vec![]),
-                    )
+                    );
+                    info.add_to_summary(&mut sm);
+                    sm
                 });
                 if !quiet {
                     match &out {
@@ -127,7 +138,7 @@ pub fn csv(key: &str, rows: &[Row]) -> String {
     for r in rows {
         let cells: Vec<String> = COLUMNS
             .iter()
-            .map(|(_, k)| match &r.summary[*k] {
+            .map(|(_, k)| match at(&r.summary, k) {
                 Value::Null => String::new(),
                 v => v.to_string(),
             })
@@ -145,13 +156,14 @@ pub fn markdown(key: &str, rows: &[Row]) -> String {
     );
     out += &format!("|{}\n", "---|".repeat(COLUMNS.len() + 1));
     for r in rows {
-        let cells: Vec<String> = COLUMNS.iter().map(|(_, k)| cell(&r.summary[*k])).collect();
+        let cells: Vec<String> = COLUMNS.iter().map(|(_, k)| cell(at(&r.summary, k))).collect();
         out += &format!("| {} | {} |\n", r.value, cells.join(" | "));
     }
     out
 }
 
-/// `skywriter sweep`: runs and writes DIR/sweep.csv, DIR/sweep.md, DIR/summaries.json.
+/// `skywriter sweep`: runs and writes DIR/sweep.csv, DIR/sweep.md, DIR/summaries.json
+/// and DIR/sweep.png.
 pub fn run(
     s0: &Path,
     param: &str,
@@ -181,5 +193,6 @@ pub fn run(
     )
     .map_err(|e| e.to_string())?;
     println!("{md}");
+    crate::report::sweep::write_png(&dir, &name, &key, &rows)?;
     Ok(dir)
 }

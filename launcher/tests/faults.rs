@@ -388,3 +388,74 @@ fn faults_by_hand_with_skywriter_fault_and_with_signals_to_the_listed_pids() {
     assert!(missed[0] <= 5, "agent 0 untouched: {missed:?}");
     let _ = fs::remove_dir_all(&d);
 }
+
+#[test]
+fn agents_exit_on_their_own_within_2_s_when_the_world_is_killed() {
+    // World and three agents started by hand (no launcher to clean up after them):
+    // agent 0 watches the world's pid (as the launcher starts it), agents 1 and 2 only
+    // iceoryx2's node state. Agent 2 answers 100 ms late so the run lasts.
+    const WORLD: &str = env!("CARGO_BIN_EXE_skywriter-world");
+    const AGENT: &str = env!("CARGO_BIN_EXE_skywriter-agent");
+    let d = tmp_dir("world-killed");
+    let mut pace = fault(0.0, 2, FaultAction::Delay);
+    pace.duration_h = Some(100.0);
+    pace.delay_ms = Some(100.0);
+    let mut s = msgs::Scenario::from_file(
+        &scenario_h(&d, vec![pace], 50.0),
+        &["image.pixels=[[0,0],[700,0],[0,700]]".to_string()],
+    )
+    .unwrap();
+    s.sim.deadline_ms = 1000.0;
+    let scen = d.join("three.toml");
+    fs::write(&scen, s.to_toml()).unwrap();
+    let id = run_id();
+    let out = d.join("out");
+    fs::create_dir_all(&out).unwrap();
+    let world = Command::new(WORLD)
+        .args(["--run-id", &id, "--scenario"])
+        .arg(&scen)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the world");
+    let world_pid = world.id();
+    let mut gw = Guard::new(world, &id);
+    let mut agents: Vec<Guard> = (0..3)
+        .map(|k| {
+            let mut c = Command::new(AGENT);
+            c.args(["--sat", &k.to_string(), "--run-id", &id, "--scenario"])
+                .arg(&scen)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null());
+            if k == 0 {
+                c.args(["--world-pid", &world_pid.to_string()]);
+            }
+            Guard::new(c.spawn().expect("start an agent"), &id)
+        })
+        .collect();
+    // Stepping: the world has written nothing yet, but the agents are connected and
+    // answering after a moment; make sure all are still up, then kill the world.
+    std::thread::sleep(Duration::from_millis(2500));
+    for (k, a) in agents.iter_mut().enumerate() {
+        assert!(
+            a.wait_timeout(Duration::ZERO).is_none(),
+            "agent {k} ended before the world was killed"
+        );
+    }
+    common::kill(world_pid, libc::SIGKILL);
+    assert!(gw.wait_timeout(Duration::from_secs(2)).is_some());
+    let t0 = Instant::now();
+    for (k, a) in agents.iter_mut().enumerate() {
+        let st = a
+            .wait_timeout(Duration::from_secs(2).saturating_sub(t0.elapsed()))
+            .unwrap_or_else(|| panic!("agent {k} still running 2 s after the world died"));
+        assert!(st.success(), "agent {k}: {st}");
+    }
+    drop(agents);
+    drop(gw);
+    // The guards removed the files the SIGKILLed world left.
+    assert_eq!(run_files(&id), Vec::<PathBuf>::new(), "files left");
+    let _ = fs::remove_dir_all(&d);
+}

@@ -6,6 +6,7 @@ pub mod ipc;
 pub mod sailing;
 pub mod scenario;
 pub mod types;
+pub mod wait;
 
 pub use scenario::Scenario;
 pub use types::{Command, Estimate, Peer};

@@ -413,6 +413,16 @@ pub struct Sim {
     /// `actuation = "force"`); `"edge_on"` turns the sail edge-on to the flow (the least
     /// drag and no lift: the safe attitude).
     pub missing_command: MissingCommand,
+    /// How the world and the agents of the processes mode wait for each other's
+    /// messages: `"block"` (default: block in the event listener, an idle process
+    /// uses no CPU), `"spin"` (poll the subscriber for up to `spin_us`, then block:
+    /// lower latency when every process has a core; with more processes than cores it
+    /// steals CPU time from the ones that work, and the world warns), or `"auto"`
+    /// (`spin` when N agents + the world ≤ cores, else `block`). Results do not depend
+    /// on it (see `msgs::wait`, docs/latency.md).
+    pub wait: crate::wait::WaitMode,
+    /// With `wait = "spin"`/`"auto"`: how long to poll before blocking, µs (0 … 10⁶).
+    pub spin_us: f64,
 }
 
 /// `sim.missing_command`.
@@ -432,6 +442,8 @@ impl Default for Sim {
             integrator: model::ode::Method::Dp5,
             substep_s: 10.0,
             missing_command: MissingCommand::Hold,
+            wait: crate::wait::WaitMode::Block,
+            spin_us: crate::wait::DEFAULT_SPIN_US,
         }
     }
 }
@@ -849,6 +861,14 @@ impl Scenario {
         positive("sim.step_s", self.sim.step_s)?;
         positive("sim.deadline_ms", self.sim.deadline_ms)?;
         positive("sim.substep_s", self.sim.substep_s)?;
+        non_negative("sim.spin_us", self.sim.spin_us)?;
+        if self.sim.spin_us > crate::wait::MAX_SPIN_US {
+            return Err(err(format!(
+                "sim.spin_us = {}: must be at most {} (1 s)",
+                self.sim.spin_us,
+                crate::wait::MAX_SPIN_US
+            )));
+        }
         let n = self.image_pixels()?.len();
         if n < 2 {
             return Err(err(format!(

@@ -359,3 +359,63 @@ plan_max_mps = 2.5
     assert!(checked >= 4, "{checked} satellites with a sizeable seed");
     assert!(any_clipped, "the 2.5 m/s budget clips the farthest pixels");
 }
+
+#[test]
+fn the_adaptive_hold_spends_drag_in_proportion_to_the_out_of_plane_error() {
+    // After the build (3 km budget), the swarm drag cap is hold_max·q/hold_full_m,
+    // clamped to [hold_min, hold_max], the same for every agent.
+    let s = scenario(
+        SIX,
+        &[
+            "sim.duration_h=6",
+            "control.sailing.budget_km=3.0",
+            "control.sailing.build_tol_m=1.0",
+            "control.sailing.hold_max_mps2=2e-4",
+            "control.sailing.hold_full_m=300",
+            "control.sailing.hold_min_mps2=5e-5",
+        ],
+    );
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let mut agents: Vec<Controller> = (0..sim.satellites())
+        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
+        .collect();
+    let cfg = &s.control.sailing;
+    let mut checked = 0;
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        for a in agents.iter_mut() {
+            for c in cmds.iter().flatten() {
+                a.heard(c.sat, c.step);
+            }
+        }
+        let checking = sim.step.is_multiple_of(cfg.build_check_steps);
+        if agents.iter().all(|a| a.sailing.built) && checking {
+            let levels: Vec<f64> = agents
+                .iter()
+                .map(|a| a.sailing.hold_level.unwrap())
+                .collect();
+            for (a, l) in agents.iter().zip(&levels) {
+                let q = a.sailing.last.swarm_amp_q;
+                let want = (2e-4 * q / 300.0).clamp(5e-5, 2e-4);
+                assert!(
+                    (l - want).abs() <= 1e-12,
+                    "level {l} vs {want} (q = {q:.0} m)"
+                );
+                assert!(
+                    (l - levels[0]).abs() <= 0.02 * levels[0],
+                    "agents agree: {levels:?}"
+                );
+                let k = cmds[a.sat].unwrap().k;
+                assert!(a.sailing.last.swarm_drag * k <= l * (1.0 + 1e-12));
+            }
+            checked += 1;
+        }
+        sim.step_with(&cmds);
+    }
+    assert!(checked > 5, "{checked} hold checks");
+}

@@ -124,10 +124,8 @@ pub fn plan(
     if s.launch.plan == LaunchPlan::Seeded {
         if let Ok(px) = s.pixels() {
             let (sd, cl) = seeds(s, &carrier, &px);
-            for k in 0..sd.len() {
-                seeded[k] = sd[k];
-                clipped[k] = cl[k];
-            }
+            seeded[..sd.len()].copy_from_slice(&sd);
+            clipped[..cl.len()].copy_from_slice(&cl);
         }
     }
     let mut out = Vec::with_capacity(n);

@@ -6,14 +6,17 @@
 //! zero-filled), stamp CLOCK_MONOTONIC, send, notify [`EV_DATA`](ipc::EV_DATA); then
 //! gather one command per agent exactly as [`crate::server`] does (drain the
 //! subscriber, otherwise block on the commands listener until the deadline — never a
-//! busy poll). Steps below `warmup` are not recorded. At the end: [`EV_END`],
-//! `latency.json` and `latency.csv` ([`Latency`]) in `out`.
+//! busy poll; with [`NoopArgs::wait`] spinning, the same [`Wait::spin_until`] poll as
+//! the server's before each blocking wait). Steps below `warmup` are not recorded. At
+//! the end: [`EV_END`], `latency.json` and `latency.csv` ([`Latency`]) in `out`; the
+//! json also has the cost of the world's and the agents' `notify()` calls (`notify`).
 
 use crate::server::{raise_nofile, Latency};
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, RelState, RunId, StepHeader, EV_END};
+use msgs::wait::Wait;
 use serde_json::json;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -35,6 +38,8 @@ pub struct NoopArgs {
     pub startup_timeout_s: f64,
     /// Directory for latency.json / latency.csv.
     pub out: PathBuf,
+    /// Wait strategy of the gather (as `sim.wait`, resolved by the caller).
+    pub wait: Wait,
 }
 
 fn terminated(node: &Node<ipc::Ipc>) -> bool {
@@ -117,6 +122,9 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
     let mut lat = Latency::new();
     let mut missed = 0u64;
     let mut got_k = vec![false; n];
+    // Cost of notify() (ns): the world's per step, the agents' (CommandMsg::k).
+    let mut notify_world = crate::server::Latency::new().round_trip;
+    let mut notify_agent = crate::server::Latency::new().round_trip;
     let total = a.warmup + a.steps;
     let t_loop = Instant::now();
     for step in 0..total {
@@ -148,6 +156,9 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
         est_notifier
             .notify()
             .map_err(|e| format!("step {step}: notify: {e:?}"))?;
+        if record {
+            notify_world.saturating_record(ipc::monotonic_ns().saturating_sub(t_send));
+        }
         got_k.iter_mut().for_each(|g| *g = false);
         let mut got = 0usize;
         let t_deadline = Instant::now() + deadline;
@@ -165,6 +176,9 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
                     got += 1;
                     if record {
                         lat.record(&m, recv);
+                        if m.k > 0.0 {
+                            notify_agent.saturating_record(m.k as u64);
+                        }
                     }
                 }
             }
@@ -179,6 +193,14 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
             if now >= t_deadline {
                 missed += (n - got) as u64;
                 break;
+            }
+            let ready = a.wait.spin_until(Some(t_deadline), || {
+                cmd_sub
+                    .has_samples()
+                    .map_err(|e| format!("step {step}: poll: {e:?}"))
+            })?;
+            if ready {
+                continue;
             }
             cmd_listener
                 .timed_wait(|_| {}, t_deadline - now)
@@ -197,6 +219,16 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
                 "payload_bytes": len * std::mem::size_of::<RelState>(),
                 "missed_commands": missed, "startup_s": startup_s,
                 "loop_s": loop_s, "steps_per_s": total as f64 / loop_s.max(1e-9),
+                "spin_us": a.wait.spin.map(|d| d.as_secs_f64() * 1e6),
+            }),
+        );
+        // send() + notify() for the world (its notify alone is the difference to
+        // send); notify() alone for the agents.
+        o.insert(
+            "notify".into(),
+            json!({
+                "world_send_and_notify": Latency::percentiles_us(&notify_world),
+                "agent_notify": Latency::percentiles_us(&notify_agent),
             }),
         );
     }

@@ -12,6 +12,8 @@
 //! Then it applies, records, publishes the truth and integrates. Step 0 waits until
 //! all N agents have every port connected (notifications sent before a listener
 //! exists are lost). At the end it notifies [`EV_END`] and writes the run directory.
+//! With `sim.wait = "spin"` the gather polls the commands subscriber for up to
+//! `sim.spin_us` before each blocking wait ([`msgs::wait`]).
 
 use crate::rundir;
 use crate::Simulation;
@@ -21,6 +23,7 @@ use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, CommandMsg, RunId, StepHeader, TruthState, EV_END};
 use msgs::scenario::{FaultEvent, FaultOp};
+use msgs::wait::Wait;
 use msgs::{Command, Scenario};
 use serde_json::{json, Value};
 use std::io::{BufRead, Write};
@@ -335,6 +338,14 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
     }
 
     let deadline = Duration::from_secs_f64(s.sim.deadline_ms / 1000.0);
+    // `sim.wait`: the agents resolve the same strategy from the same scenario.
+    let (wait, note) = Wait::resolve(s.sim.wait, s.sim.spin_us, n, msgs::wait::cores());
+    if let Some(note) = note {
+        log.line(&format!("warning: {note}"));
+    }
+    if wait.spins() {
+        log.line(&format!("wait: spin {} µs, then block", s.sim.spin_us));
+    }
     let mut lat = Latency::new();
     let mut live = vec![true; n];
     let mut next_fault = 0usize;
@@ -505,6 +516,15 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
                 ));
                 break;
             }
+            // `sim.wait = "spin"`: poll before blocking (never past the deadline).
+            let ready = wait.spin_until(Some(t_deadline), || {
+                cmd_sub
+                    .has_samples()
+                    .map_err(|e| format!("step {step}: polling commands: {e:?}"))
+            })?;
+            if ready {
+                continue;
+            }
             cmd_listener
                 .timed_wait(|_| {}, t_deadline - now)
                 .map(|_| ())
@@ -577,6 +597,10 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
         o.insert("missed_steps".into(), json!(missed_steps));
         o.insert("late_commands".into(), json!(late));
         o.insert("deadline_ms".into(), json!(s.sim.deadline_ms));
+        o.insert(
+            "wait".into(),
+            json!({"mode": s.sim.wait.as_str(), "spin_us": s.sim.spin_us, "spins": wait.spins()}),
+        );
         o.insert("run_id".into(), json!(run.as_str()));
         o.insert(
             "world_phases_s".into(),

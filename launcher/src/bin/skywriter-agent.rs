@@ -31,13 +31,23 @@ struct Args {
     /// --noop: number of agents.
     #[arg(long, hide = true, default_value_t = 1)]
     agents: usize,
+    /// --noop: wait strategy (block, spin, auto; as sim.wait).
+    #[arg(long, hide = true, default_value = "block")]
+    wait: String,
+    /// --noop: spin time before blocking, µs (as sim.spin_us).
+    #[arg(long, hide = true, default_value_t = msgs::wait::DEFAULT_SPIN_US)]
+    spin_us: f64,
 }
 
 fn main() -> ExitCode {
     let a = Args::parse();
     let sat = a.sat;
     if a.noop {
-        return match agent::noop::run(&a.run_id, sat, a.agents, a.world_pid) {
+        let r = msgs::wait::WaitMode::parse(&a.wait).and_then(|m| {
+            let (wait, _) = msgs::wait::Wait::resolve(m, a.spin_us, a.agents, msgs::wait::cores());
+            agent::noop::run(&a.run_id, sat, a.agents, a.world_pid, wait)
+        });
+        return match r {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("skywriter-agent {sat}: error: {e}");

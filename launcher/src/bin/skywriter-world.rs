@@ -48,12 +48,21 @@ struct Args {
     /// --noop: per-step deadline, ms.
     #[arg(long, hide = true, default_value_t = 10_000.0)]
     deadline_ms: f64,
+    /// --noop: wait strategy (block, spin, auto; as sim.wait).
+    #[arg(long, hide = true, default_value = "block")]
+    wait: String,
+    /// --noop: spin time before blocking, µs (as sim.spin_us).
+    #[arg(long, hide = true, default_value_t = msgs::wait::DEFAULT_SPIN_US)]
+    spin_us: f64,
 }
 
 fn main() -> ExitCode {
     let a = Args::parse();
     let r = match a.scenario {
-        _ if a.noop => world::noop::run(&world::noop::NoopArgs {
+        _ if a.noop => msgs::wait::WaitMode::parse(&a.wait).and_then(|m| {
+            let (wait, _) = msgs::wait::Wait::resolve(m, a.spin_us, a.agents, msgs::wait::cores());
+            world::noop::run(&world::noop::NoopArgs {
+            wait,
             run_id: a.run_id,
             agents: a.agents,
             steps: a.steps,
@@ -62,7 +71,7 @@ fn main() -> ExitCode {
             deadline_ms: a.deadline_ms,
             startup_timeout_s: a.startup_timeout_s,
             out: a.out,
-        }),
+        })}),
         None => Err("--scenario is required".into()),
         Some(scenario) => world::server::run(&world::server::ServerArgs {
             run_id: a.run_id,

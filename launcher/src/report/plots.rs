@@ -969,7 +969,7 @@ fn fault_lines(ctx: &Ctx) -> Vec<(f64, String, RGBColor)> {
         ("cont", "cont", C_BROWN),
         ("restart", "restart", C_GREEN),
         ("delay", "delay", C_PURPLE),
-        ("delay_end", "delay end", C_GREY),
+        ("delay_end", "delay end", RGBColor(23, 190, 207)),
     ];
     let mut v = Vec::new();
     for (action, name, color) in kinds {
@@ -1367,11 +1367,11 @@ pub fn sailing_tradeoff<DB: DrawingBackend>(
     ch.configure_mesh()
         .x_desc("altitude lost (km)")
         .y_desc("time to image, image_formed_h (h)")
-        .light_line_style(C_LIGHT.mix(0.3))
+        .light_line_style(WHITE)
         .draw()
         .map_err(er)?;
     for (i, (x, label)) in floors.iter().enumerate() {
-        let col = if i == 0 { BLACK } else { C_GREY };
+        let col = [BLACK, C_GREY, RGBColor(230, 140, 140)][i.min(2)];
         ch.draw_series(LineSeries::new(
             vec![(*x, 0.0), (*x, ytop)],
             ShapeStyle::from(&col).stroke_width(2),
@@ -1421,7 +1421,7 @@ pub fn sailing_tradeoff<DB: DrawingBackend>(
     )))
     .map_err(er)?;
     ch.configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(C_LIGHT)
         .label_font((FONT, 13))
@@ -1477,7 +1477,7 @@ pub fn sailing_lift_phasing<DB: DrawingBackend>(
             .map_err(er)?;
         ch.configure_mesh()
             .x_desc("t (h)")
-            .light_line_style(C_LIGHT.mix(0.3))
+            .light_line_style(WHITE)
             .draw()
             .map_err(er)?;
         let v: Vec<Xy> = s
@@ -1544,7 +1544,7 @@ pub fn sailing_altitude<DB: DrawingBackend>(
     ch.configure_mesh()
         .x_desc("t (h)")
         .y_desc("mean altitude of the swarm (km)")
-        .light_line_style(C_LIGHT.mix(0.3))
+        .light_line_style(WHITE)
         .draw()
         .map_err(er)?;
     for (i, r) in runs.iter().enumerate() {
