@@ -962,6 +962,11 @@ fn row(s: &Series) -> String {
     )
 }
 
+/// /proc/loadavg (the machine is shared: the load goes into latency.json).
+fn loadavg() -> String {
+    fs::read_to_string("/proc/loadavg").unwrap_or_default()
+}
+
 /// Runs the benchmark, prints the table and writes `latency.json` and `latency.png`.
 pub fn run(a: &LatencyArgs) -> Result<(), String> {
     ipc::quiet_logs();
@@ -979,6 +984,8 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         a.steps,
         a.warmup
     );
+    let load_start = loadavg();
+    println!("load average (1, 5, 15 min): {}", load_start.trim());
     let mut series: Vec<Series> = Vec::new();
     let mut baseline_bytes: Vec<usize> = Vec::new();
     for spec in &a.payloads {
@@ -1115,6 +1122,8 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         "kernel": fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default().trim(),
         "iceoryx2": "0.10.0",
+        "loadavg_start": load_start.trim(),
+        "loadavg_end": loadavg().trim(),
     });
     let out = json!({
         "unit": "us",

@@ -139,13 +139,37 @@ fn injected(s: &Value, action: &str) -> Vec<(u64, u64, String)> {
         .collect()
 }
 
-/// The other agents missed (next to) nothing.
+/// The other agents missed (next to) nothing: their step rate is unaffected.
 fn others_quiet(m: &[u64], faulted: usize, tag: &str) {
     for (k, &x) in m.iter().enumerate() {
         if k != faulted {
             assert!(x <= 5, "{tag}: agent {k} missed {x} commands: {m:?}");
         }
     }
+}
+
+/// Final median error of the fault-free run of [`scenario`], m.
+fn baseline_median_m() -> f64 {
+    static B: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *B.get_or_init(|| {
+        let d = tmp_dir("baseline");
+        let s = msgs::Scenario::from_file(&scenario(&d, vec![]), &[]).unwrap();
+        let sim = launcher::inprocess::run(&s, 1, &mut |_, _, _| {}).unwrap();
+        let _ = fs::remove_dir_all(&d);
+        sim.records.last().unwrap().image.median_m
+    })
+}
+
+/// The image of the live satellites ends about as well as the same run without faults
+/// (in-process, which equals the processes mode without faults bit for bit): the
+/// others' error trend is unaffected.
+fn trend_unaffected(s: &Value, tag: &str) {
+    let live = s["final_live"]["median_m"].as_f64().expect("final_live");
+    let base = baseline_median_m();
+    assert!(
+        live <= 1.5 * base + 100.0,
+        "{tag}: live image median {live:.0} m at the end, {base:.0} m without the fault"
+    );
 }
 
 #[test]
@@ -162,6 +186,7 @@ fn kill_removes_the_agent_and_the_run_goes_on() {
     // Dead from step 30 to the end: 90 steps without a command.
     assert_eq!(m[2], 90, "{m:?}");
     others_quiet(&m, 2, "kill");
+    trend_unaffected(&s, "kill");
 }
 
 #[test]
@@ -175,6 +200,7 @@ fn stop_freezes_the_agent_for_its_duration() {
     // Stopped for steps 30..45; after SIGCONT it answers again.
     assert!((14..=25).contains(&m[1]), "{m:?}");
     others_quiet(&m, 1, "stop");
+    trend_unaffected(&s, "stop");
 }
 
 #[test]
@@ -189,6 +215,7 @@ fn delay_makes_the_agent_answer_late() {
     // 900 ms late against a 300 ms deadline for steps 30..45: none of them in time.
     assert!((15..=25).contains(&m[3]), "{m:?}");
     others_quiet(&m, 3, "delay");
+    trend_unaffected(&s, "delay");
     let late = s["late_by_agent"].as_array().unwrap();
     assert!(late[3].as_u64().unwrap() > 0, "{late:?}");
 }
@@ -215,6 +242,7 @@ fn a_killed_agent_restarts_and_rejoins() {
     // Dead for steps 30..60, then answering again (a kill alone would miss 90).
     assert!((30..=40).contains(&m[4]), "{m:?}");
     others_quiet(&m, 4, "restart");
+    trend_unaffected(&s, "restart");
 }
 
 /// `skywriter fault DIR ACTION SAT`: (status, stdout + stderr).

@@ -326,7 +326,7 @@ pub fn draw<DB: DrawingBackend>(
             .x_label_formatter(&xfmt)
             .y_label_formatter(&|v| fmt_num(*v))
             .bold_line_style(light)
-            .light_line_style(light)
+            .light_line_style(WHITE)
             .draw()
             .map_err(er)?;
         ch.draw_series(DashedLineSeries::new(
@@ -421,7 +421,7 @@ pub fn draw<DB: DrawingBackend>(
                     .with_light_points(thin),
             )
             .map_err(er)?
-            .set_secondary_coord(xr(), 0.0..105.0);
+            .set_secondary_coord(xr(), -4.0..104.0);
         ch.configure_mesh()
             .x_desc(x_desc.as_str())
             .y_desc("final median error (m)")
@@ -523,7 +523,7 @@ pub fn draw<DB: DrawingBackend>(
             .map_err(er)?;
             legend.push((Mark::Cross, C_PURPLE, numeric, "in place, live (%)".into()));
         } else if live_inp.iter().any(|v| v.is_finite()) {
-            legend.push((Mark::Square, C_GREEN, false, "(live: the same)".into()));
+            legend.push((Mark::Square, C_GREEN, false, "in place, live: the same".into()));
         }
         draw_legend(&l2, &legend)?;
     }
@@ -551,7 +551,7 @@ pub fn draw<DB: DrawingBackend>(
             .x_label_formatter(&xfmt)
             .y_label_formatter(&|v| fmt_num(*v))
             .bold_line_style(light)
-            .light_line_style(light)
+            .light_line_style(WHITE)
             .draw()
             .map_err(er)?;
         for l in lines(&ax, &lost) {
