@@ -538,7 +538,7 @@ pub fn peer_iox(run_id: &str, payload: usize, event: bool) -> Result<(), String>
                 seq: h.seq,
                 t_send_ns: h.t_send_ns,
                 t_recv_ns: t_recv,
-                    t_reply_ns: u64::MAX,
+                t_reply_ns: u64::MAX,
                 from: 0,
             },
             event,
@@ -1046,9 +1046,7 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         Some(pct(x?, "round_trip", q)? / pct(y?, "round_trip", q)?)
     };
     let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or("-".into());
-    let both = |x: Option<&Series>, y: Option<&Series>| {
-        json!({"p50": r(x, y, "p50"), "p99": r(x, y, "p99")})
-    };
+    let both = |x: Option<&Series>, y: Option<&Series>| json!({"p50": r(x, y, "p50"), "p99": r(x, y, "p99")});
     let mut ratios = Vec::new();
     for &b in &baseline_bytes {
         let ev = find("iox-event", "block", 1, b);
@@ -1080,7 +1078,10 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         );
         ratios.push(v);
     }
-    for s in series.iter().filter(|s| s.kind == "protocol" && s.agents > 1) {
+    for s in series
+        .iter()
+        .filter(|s| s.kind == "protocol" && s.agents > 1)
+    {
         let Some(fan) = find("iox-fanout", "block", s.agents, s.payload) else {
             continue;
         };
@@ -1166,11 +1167,39 @@ fn buckets(csv: &str) -> Vec<(f64, f64)> {
 /// latency.png: the round trip's histogram of every series, fraction of samples per
 /// logarithmic bucket (×2^¼) against the bucket's upper edge, log time axis.
 fn plot(path: &Path, series: &[Series]) -> Result<(), String> {
+    crate::report::ensure_font()?;
+    let one: Vec<&Series> = series.iter().filter(|s| s.agents == 1).collect();
+    let many: Vec<&Series> = series.iter().filter(|s| s.agents > 1).collect();
+    let panels = [
+        (
+            "N = 1: protocol (block / spin) and bare ping-pong baselines, round trip",
+            one,
+        ),
+        (
+            "N > 1: protocol and bare iceoryx2 fan-out at the same N, round trip",
+            many,
+        ),
+    ];
+    let panels: Vec<_> = panels.into_iter().filter(|p| !p.1.is_empty()).collect();
+    let h = 800 * panels.len().max(1) as u32;
+    let root = BitMapBackend::new(path, (1400, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((panels.len().max(1), 1));
+    for ((title, ss), area) in panels.iter().zip(areas.iter()) {
+        plot_panel(area, title, ss)?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+fn plot_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    series: &[&Series],
+) -> Result<(), String> {
     const FONT: &str = "sans-serif";
     fn er<E: std::fmt::Display>(e: E) -> String {
         e.to_string()
     }
-    crate::report::ensure_font()?;
     let data: Vec<(String, Vec<(f64, f64)>)> = series
         .iter()
         .map(|s| {
@@ -1192,13 +1221,8 @@ fn plot(path: &Path, series: &[Series]) -> Result<(), String> {
         .fold(0.0f64, f64::max)
         .max(0.01)
         * 1.1;
-    let root = BitMapBackend::new(path, (1400, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(er)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Round trip world → agent → world (protocol) and bare ping-pong baselines",
-            (FONT, 24),
-        )
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 24))
         .margin(20)
         .x_label_area_size(50)
         .y_label_area_size(70)
@@ -1253,5 +1277,5 @@ fn plot(path: &Path, series: &[Series]) -> Result<(), String> {
         .position(SeriesLabelPosition::UpperRight)
         .draw()
         .map_err(er)?;
-    root.present().map_err(er)
+    Ok(())
 }

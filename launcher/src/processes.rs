@@ -663,7 +663,12 @@ async fn run_async(
                 ag.pids[k] = None;
                 if ag.killed[k] {
                     // Killed by a fault: reaped, not a failure.
-                    ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), !world_done);
+                    ag.write_pids(
+                        &pids_path,
+                        world_pid,
+                        control.as_ref().map(|c| c.0.as_path()),
+                        !world_done,
+                    );
                     continue;
                 }
                 // Killed by a signal somebody sent by hand (its pid is in pids.json):

@@ -156,7 +156,10 @@ pub fn markdown(key: &str, rows: &[Row]) -> String {
     );
     out += &format!("|{}\n", "---|".repeat(COLUMNS.len() + 1));
     for r in rows {
-        let cells: Vec<String> = COLUMNS.iter().map(|(_, k)| cell(at(&r.summary, k))).collect();
+        let cells: Vec<String> = COLUMNS
+            .iter()
+            .map(|(_, k)| cell(at(&r.summary, k)))
+            .collect();
         out += &format!("| {} | {} |\n", r.value, cells.join(" | "));
     }
     out

@@ -53,6 +53,24 @@ fn fault(at_h: f64, sat: usize, action: FaultAction) -> Fault {
     }
 }
 
+/// Starts `skywriter run SCEN --out OUT -q --run-id ID` (processes mode), stderr piped.
+fn start(scen: &Path, out: &Path, id: &str) -> Guard {
+    let child = Command::new(SKYWRITER)
+        .arg("run")
+        .arg(scen)
+        .arg("--out")
+        .arg(out)
+        .arg("-q")
+        .arg("--run-id")
+        .arg(id)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start skywriter");
+    Guard::new(child, id)
+}
+
 /// Runs the scenario with `faults` in the processes mode; returns summary.json after
 /// checking exit 0 and no leftovers.
 fn run(tag: &str, faults: Vec<Fault>) -> Value {
@@ -60,23 +78,7 @@ fn run(tag: &str, faults: Vec<Fault>) -> Value {
     let scen = scenario(&d, faults);
     let out = d.join("out");
     let id = run_id();
-    let child = Command::new(SKYWRITER)
-        .arg("run")
-        .arg(&scen)
-        .arg("--out")
-        .arg(&out)
-        .arg("-q")
-        .arg("--run-id")
-        .arg(&id)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start skywriter");
-    let mut g = Guard {
-        child: Some(child),
-        run_id: id.clone(),
-    };
+    let mut g = start(&scen, &out, &id);
     let c = g.child.as_mut().unwrap();
     let t0 = Instant::now();
     let st = loop {
@@ -299,20 +301,7 @@ fn faults_by_hand_with_skywriter_fault_and_with_signals_to_the_listed_pids() {
     let scen = scenario_h(&d, vec![pace], 6.0);
     let out = d.join("out");
     let id = run_id();
-    let child = Command::new(SKYWRITER)
-        .arg("run")
-        .arg(&scen)
-        .arg("--out")
-        .arg(&out)
-        .arg("-q")
-        .arg("--run-id")
-        .arg(&id)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start skywriter");
-    let mut g = Guard::new(child, &id);
+    let mut g = start(&scen, &out, &id);
 
     let p = wait_pids(&out, "stepping", |p| p["stepping"] == true);
     let agent = |p: &Value, k: usize| p["agents"][k].as_u64().map(|x| x as u32);
@@ -405,9 +394,13 @@ fn faults_by_hand_with_skywriter_fault_and_with_signals_to_the_listed_pids() {
     );
     // The refused restart is recorded with its reason.
     assert!(
-        s["faults"].as_array().unwrap().iter().any(|f| f["action"] == "restart"
-            && f["sat"] == 3
-            && f["result"].as_str().unwrap().starts_with("err")),
+        s["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["action"] == "restart"
+                && f["sat"] == 3
+                && f["result"].as_str().unwrap().starts_with("err")),
         "{}",
         s["faults"]
     );

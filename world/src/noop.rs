@@ -124,6 +124,7 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
     let mut got_k = vec![false; n];
     // Cost of notify() (ns): the world's per step, the agents' (CommandMsg::k).
     let mut notify_world = crate::server::Latency::new().round_trip;
+    let mut send_world = crate::server::Latency::new().round_trip;
     let mut notify_agent = crate::server::Latency::new().round_trip;
     let total = a.warmup + a.steps;
     let t_loop = Instant::now();
@@ -153,11 +154,13 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
         sample
             .send()
             .map_err(|e| format!("step {step}: send: {e:?}"))?;
+        let t_sent = ipc::monotonic_ns();
         est_notifier
             .notify()
             .map_err(|e| format!("step {step}: notify: {e:?}"))?;
         if record {
-            notify_world.saturating_record(ipc::monotonic_ns().saturating_sub(t_send));
+            send_world.saturating_record(t_sent.saturating_sub(t_send));
+            notify_world.saturating_record(ipc::monotonic_ns().saturating_sub(t_sent));
         }
         got_k.iter_mut().for_each(|g| *g = false);
         let mut got = 0usize;
@@ -222,12 +225,12 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
                 "spin_us": a.wait.spin.map(|d| d.as_secs_f64() * 1e6),
             }),
         );
-        // send() + notify() for the world (its notify alone is the difference to
-        // send); notify() alone for the agents.
+        // How long the world's send() and notify() and the agents' notify() take.
         o.insert(
             "notify".into(),
             json!({
-                "world_send_and_notify": Latency::percentiles_us(&notify_world),
+                "world_send": Latency::percentiles_us(&send_world),
+                "world_notify": Latency::percentiles_us(&notify_world),
                 "agent_notify": Latency::percentiles_us(&notify_agent),
             }),
         );

@@ -62,16 +62,17 @@ fn main() -> ExitCode {
         _ if a.noop => msgs::wait::WaitMode::parse(&a.wait).and_then(|m| {
             let (wait, _) = msgs::wait::Wait::resolve(m, a.spin_us, a.agents, msgs::wait::cores());
             world::noop::run(&world::noop::NoopArgs {
-            wait,
-            run_id: a.run_id,
-            agents: a.agents,
-            steps: a.steps,
-            warmup: a.warmup,
-            payload: a.payload,
-            deadline_ms: a.deadline_ms,
-            startup_timeout_s: a.startup_timeout_s,
-            out: a.out,
-        })}),
+                wait,
+                run_id: a.run_id,
+                agents: a.agents,
+                steps: a.steps,
+                warmup: a.warmup,
+                payload: a.payload,
+                deadline_ms: a.deadline_ms,
+                startup_timeout_s: a.startup_timeout_s,
+                out: a.out,
+            })
+        }),
         None => Err("--scenario is required".into()),
         Some(scenario) => world::server::run(&world::server::ServerArgs {
             run_id: a.run_id,

@@ -24,6 +24,8 @@ use std::path::Path;
 pub const SIZE: (u32, u32) = (1200, 1000);
 /// Width of the legend column right of each panel.
 const LEGEND_W: u32 = 250;
+/// Width of panel 2's second y axis (in place, %).
+const RIGHT_AXIS: u32 = 60;
 
 /// How the swept values are laid out on x.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -178,7 +180,10 @@ fn draw_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &Lege
         match mark {
             Mark::Dot => area.draw(&Circle::new((x, y), 5, c.filled())),
             Mark::Triangle => area.draw(&TriangleMarker::new((x, y), 7, c.filled())),
-            Mark::Square => area.draw(&Rectangle::new([(x - 4, y - 4), (x + 4, y + 4)], c.filled())),
+            Mark::Square => area.draw(&Rectangle::new(
+                [(x - 4, y - 4), (x + 4, y + 4)],
+                c.filled(),
+            )),
             Mark::Cross => area.draw(&Cross::new((x, y), 6, c.stroke_width(3))),
             Mark::Hollow => area.draw(&Circle::new((x, y), 6, c.stroke_width(2))),
             Mark::Dashed => {
@@ -254,7 +259,8 @@ fn lines(ax: &XAxis, ys: &[f64]) -> Vec<Vec<(f64, f64)>> {
 fn builder<'a, 'b, DB: DrawingBackend>(a: &'a DrawingArea<DB, Shift>) -> ChartBuilder<'a, 'b, DB> {
     let mut cb = ChartBuilder::on(a);
     cb.margin(8)
-        .margin_right(12)
+        // Room for panel 2's second axis on every panel, so that x lines up.
+        .margin_right(12 + RIGHT_AXIS)
         .x_label_area_size(42)
         .y_label_area_size(75);
     cb
@@ -357,19 +363,25 @@ pub fn draw<DB: DrawingBackend>(
                 }
             }
             if k == 0 {
-                ch.draw_series(shown.iter().map(|&c| {
-                    EmptyElement::at(c) + Circle::new((dx, 0), 5, col.filled())
-                }))
+                ch.draw_series(
+                    shown
+                        .iter()
+                        .map(|&c| EmptyElement::at(c) + Circle::new((dx, 0), 5, col.filled())),
+                )
                 .map_err(er)?;
             } else {
-                ch.draw_series(shown.iter().map(|&c| {
-                    EmptyElement::at(c) + TriangleMarker::new((dx, 0), 7, col.filled())
-                }))
+                ch.draw_series(
+                    shown.iter().map(|&c| {
+                        EmptyElement::at(c) + TriangleMarker::new((dx, 0), 7, col.filled())
+                    }),
+                )
                 .map_err(er)?;
             }
-            ch.draw_series(never.iter().map(|&c| {
-                EmptyElement::at(c) + Circle::new((dx, 0), 6, col.stroke_width(2))
-            }))
+            ch.draw_series(
+                never
+                    .iter()
+                    .map(|&c| EmptyElement::at(c) + Circle::new((dx, 0), 6, col.stroke_width(2))),
+            )
             .map_err(er)?;
             let mark = if k == 0 { Mark::Dot } else { Mark::Triangle };
             legend.push((mark, col, ax.kind != XKind::Categorical, name.to_string()));
@@ -412,7 +424,8 @@ pub fn draw<DB: DrawingBackend>(
         };
         let (bold, thin) = log_ticks(lo, hi);
         let mut ch = builder(&a2)
-            .right_y_label_area_size(60)
+            .margin_right(12)
+            .right_y_label_area_size(RIGHT_AXIS)
             .build_cartesian_2d(
                 xr(),
                 (lo..hi)
@@ -494,11 +507,9 @@ pub fn draw<DB: DrawingBackend>(
             ch.draw_secondary_series(LineSeries::new(l, C_GREEN.stroke_width(2)))
                 .map_err(er)?;
         }
-        ch.draw_secondary_series(
-            inp_pts(&inp)
-                .into_iter()
-                .map(|(x, y)| EmptyElement::at((x, y)) + Rectangle::new([(-4, -4), (4, 4)], C_GREEN.filled())),
-        )
+        ch.draw_secondary_series(inp_pts(&inp).into_iter().map(|(x, y)| {
+            EmptyElement::at((x, y)) + Rectangle::new([(-4, -4), (4, 4)], C_GREEN.filled())
+        }))
         .map_err(er)?;
         legend.push((Mark::Square, C_GREEN, numeric, "in place, all (%)".into()));
         let differs = inp
@@ -507,13 +518,8 @@ pub fn draw<DB: DrawingBackend>(
             .any(|(a, b)| b.is_finite() && (a - b).abs() > 1e-9);
         if differs {
             for l in lines(&ax, &live_inp) {
-                ch.draw_secondary_series(DashedLineSeries::new(
-                    l,
-                    7,
-                    5,
-                    C_PURPLE.stroke_width(2),
-                ))
-                .map_err(er)?;
+                ch.draw_secondary_series(DashedLineSeries::new(l, 7, 5, C_PURPLE.stroke_width(2)))
+                    .map_err(er)?;
             }
             ch.draw_secondary_series(
                 inp_pts(&live_inp)
@@ -523,7 +529,12 @@ pub fn draw<DB: DrawingBackend>(
             .map_err(er)?;
             legend.push((Mark::Cross, C_PURPLE, numeric, "in place, live (%)".into()));
         } else if live_inp.iter().any(|v| v.is_finite()) {
-            legend.push((Mark::Square, C_GREEN, false, "in place, live: the same".into()));
+            legend.push((
+                Mark::Square,
+                C_GREEN,
+                false,
+                "in place, live: the same".into(),
+            ));
         }
         draw_legend(&l2, &legend)?;
     }
@@ -536,13 +547,14 @@ pub fn draw<DB: DrawingBackend>(
             None => (0.0, 1.0),
         };
         let (lo, hi) = if hi > lo {
-            (lo - (hi - lo) * 0.02 * f64::from(lo < 0.0), hi + (hi - lo) * 0.2)
+            (
+                lo - (hi - lo) * 0.02 * f64::from(lo < 0.0),
+                hi + (hi - lo) * 0.2,
+            )
         } else {
             pad_range(Some((lo, hi)), 0.1)
         };
-        let mut ch = builder(&a3)
-            .build_cartesian_2d(xr(), lo..hi)
-            .map_err(er)?;
+        let mut ch = builder(&a3).build_cartesian_2d(xr(), lo..hi).map_err(er)?;
         ch.configure_mesh()
             .x_desc(x_desc.as_str())
             .y_desc("altitude lost (km)")
@@ -575,8 +587,7 @@ pub fn draw<DB: DrawingBackend>(
             .color(&C_BROWN)
             .pos(Pos::new(HPos::Center, VPos::Bottom));
         ch.draw_series(finite.iter().map(|&(i, y)| {
-            EmptyElement::at((ax.pos[i], y))
-                + Text::new(fmt_num(y), (0, -9), label_font.clone())
+            EmptyElement::at((ax.pos[i], y)) + Text::new(fmt_num(y), (0, -9), label_font.clone())
         }))
         .map_err(er)?;
         let mut legend: Legend = vec![(
@@ -616,7 +627,12 @@ pub fn draw<DB: DrawingBackend>(
 }
 
 /// Writes `sweep.png` of a sweep of `key` over the scenario `name` into `dir`.
-pub fn write_png(dir: &Path, name: &str, key: &str, rows: &[Row]) -> Result<std::path::PathBuf, String> {
+pub fn write_png(
+    dir: &Path,
+    name: &str,
+    key: &str,
+    rows: &[Row],
+) -> Result<std::path::PathBuf, String> {
     super::ensure_font()?;
     let png = dir.join("sweep.png");
     let title = format!("{name} — sweep of {key}");
@@ -643,7 +659,10 @@ mod tests {
         assert_eq!(ax.pos, vec![1.5, 0.5, 2.0, 1.0]);
         assert!(ax.range.0 < 0.5 && ax.range.1 > 2.0);
         let ticks: Vec<(f64, &str)> = ax.ticks.iter().map(|t| (t.0, t.1.as_str())).collect();
-        assert_eq!(ticks, vec![(0.5, "0.5"), (1.0, "1"), (1.5, "1.5"), (2.0, "2")]);
+        assert_eq!(
+            ticks,
+            vec![(0.5, "0.5"), (1.0, "1"), (1.5, "1.5"), (2.0, "2")]
+        );
         assert_eq!(ax.label(1.5), "1.5");
         assert_eq!(ax.label(1.25), "1.25");
         assert_eq!(ax.order(), vec![1, 3, 0, 2]);
@@ -723,6 +742,12 @@ mod tests {
         }
         for needle in ["never", "re-entry 31.5 h", "curvilinear", "in place, live"] {
             assert!(svg.contains(needle), "no {needle:?} in the plot");
+        }
+        // SKYW_SWEEP_PNG=FILE: also draw it as a PNG there, to look at.
+        if let Ok(f) = std::env::var("SKYW_SWEEP_PNG") {
+            let root = BitMapBackend::new(&f, SIZE).into_drawing_area();
+            draw(&root, "t — sweep of control.law", "control.law", &rows).unwrap();
+            root.present().unwrap();
         }
     }
 }
