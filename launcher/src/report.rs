@@ -314,7 +314,7 @@ mod tests {
             let phase = if h < 10.0 { "gather" } else { "hold" };
             writeln!(
                 s,
-                "{i},{t},{},{},{},{},{},{},{},{},{},{phase},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{i},{t},{},{},{},{},{},{},{},{},{},{phase},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 if h > 0.1 { "true" } else { "false" },
                 des.len(),
                 rms * 0.8,
@@ -340,7 +340,12 @@ mod tests {
                 alt,
                 alt - 0.4 - 0.2 * w.sin(),
                 alt + 0.4 + 0.2 * w.cos(),
-                rho
+                rho,
+                // The live image: two agents silent from 12 h on.
+                des.len() - if h > 12.0 { 2 } else { 0 },
+                rms * 0.7 * if h > 12.0 { 0.9 } else { 1.0 },
+                rms * 1.4,
+                frac * if h > 12.0 { 1.02 } else { 1.0 },
             )
             .unwrap();
         }

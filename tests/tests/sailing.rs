@@ -419,3 +419,14 @@ fn the_adaptive_hold_spends_drag_in_proportion_to_the_out_of_plane_error() {
     }
     assert!(checked > 5, "{checked} hold checks");
 }
+
+#[test]
+fn launch_plan_defaults_and_validation() {
+    let s = scenario(SIX, &[]);
+    assert_eq!(s.launch.plan, msgs::scenario::LaunchPlan::Uniform);
+    assert_eq!(s.launch.plan_max_mps, 2.0);
+    let e = Scenario::from_toml_str(SIX, "six", &["launch.plan_max_mps=-1".into()]).unwrap_err();
+    assert!(e.to_string().contains("launch.plan_max_mps"), "{e}");
+    let e = Scenario::from_toml_str(SIX, "six", &["launch.plan=fan".into()]).unwrap_err();
+    assert!(e.to_string().contains("launch.plan"), "{e}");
+}
