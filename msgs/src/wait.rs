@@ -5,7 +5,11 @@
 //! * `spin`: drain, then poll the subscriber ([`Wait::spin_until`]) for up to
 //!   `spin_us` before falling back to the same blocking wait. The first check after
 //!   the sender's `send()` sees the sample (≈ 1 µs on this VM instead of the ≈ 7 µs of
-//!   an `epoll` wake-up), as long as every spinning process has a core of its own.
+//!   an `epoll` wake-up). After [`PURE_SPIN`] (5 µs) of back-to-back polls it yields
+//!   the CPU between polls (`sched_yield`): on a loaded machine the process that has
+//!   to answer is often queued on the very CPU this one spins on, and pure spinning
+//!   then costs a whole `spin_us` per message (measured: 118–221 µs instead of 2 µs
+//!   at N = 1 with two other busy processes; see docs/latency.md).
 //! * `auto`: `spin` when the N agents and the world fit on the cores (N + 1 ≤ cores),
 //!   else `block`.
 //!
@@ -57,6 +61,11 @@ impl WaitMode {
         }
     }
 }
+
+/// Spinning polls back to back for this long, then yields the CPU between polls
+/// (`sched_yield`): on a loaded machine the peer that has to answer may be waiting
+/// for the very CPU this process spins on.
+pub const PURE_SPIN: Duration = Duration::from_micros(5);
 
 /// Default of `sim.spin_us`, µs.
 pub const DEFAULT_SPIN_US: f64 = 100.0;
@@ -124,7 +133,8 @@ impl Wait {
     }
 
     /// Polls `ready` (e.g. `subscriber.has_samples()`) until it returns true, for at
-    /// most the spin time and never past `limit`. Returns whether it became ready;
+    /// most the spin time and never past `limit`: back to back for [`PURE_SPIN`],
+    /// then with a `sched_yield` between polls. Returns whether it became ready;
     /// false at once when the strategy does not spin. The caller then drains (true)
     /// or blocks as before (false).
     pub fn spin_until<E>(
@@ -135,19 +145,25 @@ impl Wait {
         let Some(d) = self.spin.filter(|d| !d.is_zero()) else {
             return Ok(false);
         };
-        let now = Instant::now();
+        let start = Instant::now();
         let end = match limit {
-            Some(l) => (now + d).min(l),
-            None => now + d,
+            Some(l) => (start + d).min(l),
+            None => start + d,
         };
+        let pure = start + PURE_SPIN;
         loop {
             if ready()? {
                 return Ok(true);
             }
-            if Instant::now() >= end {
+            let now = Instant::now();
+            if now >= end {
                 return Ok(false);
             }
-            std::hint::spin_loop();
+            if now >= pure {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
         }
     }
 }
