@@ -1024,8 +1024,15 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
             }
         }
     }
+    // One protocol series per (N, bytes, wait): at N = 1 `row` and `full` are the
+    // same 56 B sample, measured once.
+    let mut measured: Vec<(usize, usize)> = Vec::new();
     for spec in &a.payloads {
         for &n in &a.agents {
+            if measured.contains(&(n, spec.bytes(n))) {
+                continue;
+            }
+            measured.push((n, spec.bytes(n)));
             for &w in &a.waits {
                 let dir = a
                     .out
