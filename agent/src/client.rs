@@ -17,7 +17,7 @@
 
 use crate::Controller;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2::waitset::{WaitSetGuard, WaitSetRunResult};
 use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_END, EV_HELLO};
 use msgs::wait::Wait;
 use msgs::Scenario;
@@ -72,6 +72,62 @@ fn world_alive(est: &ipc::EstimatesService, cfg: &Config, pid: Option<u32>) -> O
             Ok(Some(NodeState::Dead(_))) | Ok(None)
         )
     }))
+}
+
+/// What one wait for the world ended with.
+pub(crate) enum Woken {
+    /// A sample may be there (spin found one, a wake-up, or a signal such as the
+    /// SIGCONT after a SIGSTOP): drain and wait again.
+    Continue,
+    /// The world's end event.
+    End,
+    /// SIGTERM or SIGINT.
+    Terminated,
+    /// [`AGENT_IDLE_CHECK`] passed without a wake-up: time to check on the world.
+    Idle,
+}
+
+/// Waits for the world: `sim.wait`'s spin on the estimates subscriber first
+/// ([`Wait::spin_until`]), then the WaitSet on the estimates listener for at most
+/// [`AGENT_IDLE_CHECK`] (no busy polling). Shared by the real and the no-op agent.
+pub(crate) fn wait_for_world(
+    ws: &WaitSet<ipc::Ipc>,
+    guard: &WaitSetGuard<'_, '_, ipc::Ipc>,
+    listener: &ipc::IpcListener,
+    sub: &ipc::EstimatesSubscriber,
+    wait: &Wait,
+) -> Result<Woken, String> {
+    if wait.spin_until(None, || {
+        sub.has_samples()
+            .map_err(|e| format!("poll estimates: {e:?}"))
+    })? {
+        return Ok(Woken::Continue);
+    }
+    let mut woke = false;
+    let mut end = false;
+    let r = ws
+        .wait_and_process_once_with_timeout(
+            |id| {
+                if id.has_event_from(guard) {
+                    woke = true;
+                    let _ = listener.try_wait(|ev| {
+                        if ev.id.as_value() == EV_END {
+                            end = true;
+                        }
+                    });
+                }
+                CallbackProgression::Continue
+            },
+            AGENT_IDLE_CHECK,
+        )
+        .map_err(|e| format!("wait: {e:?}"))?;
+    Ok(match r {
+        WaitSetRunResult::TerminationRequest => Woken::Terminated,
+        WaitSetRunResult::Interrupt => Woken::Continue,
+        _ if end => Woken::End,
+        _ if woke => Woken::Continue,
+        _ => Woken::Idle,
+    })
 }
 
 /// Runs one agent until the run ends.
@@ -183,53 +239,23 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
                 .notify()
                 .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
         }
-        // `sim.wait = "spin"`: poll the subscriber before blocking.
-        if wait.spin_until(None, || {
-            sub.has_samples()
-                .map_err(|e| format!("poll estimates: {e:?}"))
-        })? {
-            continue;
+        match wait_for_world(&ws, &guard, &listener, &sub, &wait)? {
+            Woken::Continue => continue,
+            Woken::Terminated => return Ok(AgentEnd::Terminated),
+            Woken::End => return Ok(AgentEnd::WorldFinished),
+            Woken::Idle => {}
         }
-        let mut woke = false;
-        let mut end = false;
-        let r = ws
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        woke = true;
-                        let _ = listener.try_wait(|ev| {
-                            if ev.id.as_value() == EV_END {
-                                end = true;
-                            }
-                        });
-                    }
-                    CallbackProgression::Continue
-                },
-                AGENT_IDLE_CHECK,
-            )
-            .map_err(|e| format!("wait: {e:?}"))?;
-        match r {
-            WaitSetRunResult::TerminationRequest => return Ok(AgentEnd::Terminated),
-            // SIGCONT after SIGSTOP and other signals: keep going.
-            WaitSetRunResult::Interrupt => continue,
-            _ => {}
-        }
-        if end {
-            return Ok(AgentEnd::WorldFinished);
-        }
-        if !woke {
-            match world_alive(&est, &cfg, a.world_pid) {
-                Some(true) => seen_world = true,
-                Some(false) => return Ok(AgentEnd::WorldGone),
-                None if seen_world => return Ok(AgentEnd::WorldGone),
-                None if t0.elapsed() > AGENT_START_TIMEOUT => {
-                    return Err(format!(
-                        "no world appeared within {} s",
-                        AGENT_START_TIMEOUT.as_secs()
-                    ))
-                }
-                None => {}
+        match world_alive(&est, &cfg, a.world_pid) {
+            Some(true) => seen_world = true,
+            Some(false) => return Ok(AgentEnd::WorldGone),
+            None if seen_world => return Ok(AgentEnd::WorldGone),
+            None if t0.elapsed() > AGENT_START_TIMEOUT => {
+                return Err(format!(
+                    "no world appeared within {} s",
+                    AGENT_START_TIMEOUT.as_secs()
+                ))
             }
+            None => {}
         }
     }
 }

@@ -55,15 +55,10 @@ impl Heartbeats {
         let Some(t) = self.timeout_steps else {
             return false;
         };
-        let since = match (
-            self.heard.get(sat).copied().flatten(),
-            self.present.get(sat).copied().flatten(),
-        ) {
-            (Some(h), Some(p)) => h.max(p),
-            (Some(h), None) => h,
-            (None, Some(p)) => p,
-            (None, None) => step,
-        };
+        // Option's order puts None first: the later of the two known steps.
+        let heard = self.heard.get(sat).copied().flatten();
+        let present = self.present.get(sat).copied().flatten();
+        let since = heard.max(present).unwrap_or(step);
         step.saturating_sub(since) > t
     }
 }

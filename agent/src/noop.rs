@@ -6,9 +6,9 @@
 //! agent does. `CommandMsg::k` carries how long the agent's previous `notify()` took
 //! (ns), for the bench's notify-cost figures.
 
+use crate::client::Woken;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
-use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, EV_END, EV_HELLO};
+use msgs::ipc::{self, CommandMsg, RunId, EV_HELLO};
 use msgs::wait::Wait;
 
 /// Runs agent `sat` of `n` until the world's end event, a termination request, or the
@@ -76,44 +76,13 @@ pub fn run(
                 .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
             last_notify_ns = ipc::monotonic_ns().saturating_sub(t);
         }
-        if wait.spin_until(None, || {
-            sub.has_samples()
-                .map_err(|e| format!("poll estimates: {e:?}"))
-        })? {
-            continue;
+        match crate::client::wait_for_world(&ws, &guard, &listener, &sub, &wait)? {
+            Woken::Continue => continue,
+            Woken::Terminated | Woken::End => return Ok(()),
+            Woken::Idle => {}
         }
-        let mut woke = false;
-        let mut end = false;
-        let r = ws
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        woke = true;
-                        let _ = listener.try_wait(|ev| {
-                            if ev.id.as_value() == EV_END {
-                                end = true;
-                            }
-                        });
-                    }
-                    CallbackProgression::Continue
-                },
-                AGENT_IDLE_CHECK,
-            )
-            .map_err(|e| format!("wait: {e:?}"))?;
-        match r {
-            WaitSetRunResult::TerminationRequest => return Ok(()),
-            WaitSetRunResult::Interrupt => continue,
-            _ => {}
-        }
-        if end {
+        if world_pid.is_some_and(|pid| !ipc::pid_alive(pid)) {
             return Ok(());
-        }
-        if !woke {
-            if let Some(pid) = world_pid {
-                if !std::path::Path::new(&format!("/proc/{pid}")).exists() {
-                    return Ok(());
-                }
-            }
         }
     }
 }

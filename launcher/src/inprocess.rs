@@ -111,10 +111,7 @@ pub fn run_full(
                 faults.missed_by_agent[k] += 1;
                 // As the world process counts: the answers it waits for in vain (a
                 // killed agent once, when its kill is noticed).
-                if faults.computes(k)
-                    || faults.state[k] == faults::AgentState::Stopped
-                    || ch.killed.contains(&k)
-                {
+                if faults.state[k] != faults::AgentState::Killed || ch.killed.contains(&k) {
                     faults.missed_expected += 1;
                 }
             }

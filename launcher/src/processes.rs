@@ -280,11 +280,18 @@ struct Agents {
     left: usize,
     /// The world has seen every agent connect (the run is stepping).
     ready: bool,
+    /// `pids.json`, the world's pid and the control socket it lists.
+    pids_path: PathBuf,
+    world: Option<u32>,
+    control: Option<PathBuf>,
 }
 
 impl Agents {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, pids_path: PathBuf, world: Option<u32>) -> Self {
         Self {
+            pids_path,
+            world,
+            control: None,
             pids: vec![None; n],
             gen: vec![0; n],
             killed: vec![false; n],
@@ -342,18 +349,18 @@ impl Agents {
     }
 
     /// Writes `pids.json` (atomically: a reader never sees half a file).
-    fn write_pids(&self, path: &Path, world: Option<u32>, control: Option<&Path>, running: bool) {
+    fn write_pids(&self, running: bool) {
         let v = serde_json::json!({
             "running": running,
             "stepping": running && self.ready,
             "launcher": std::process::id(),
-            "world": world,
+            "world": self.world,
             "agents": self.pids,
-            "control": control.map(|c| c.display().to_string()),
+            "control": self.control.as_ref().map(|c| c.display().to_string()),
         });
-        let tmp = path.with_extension("json.tmp");
+        let tmp = self.pids_path.with_extension("json.tmp");
         if fs::write(&tmp, format!("{v:#}\n")).is_ok() {
-            let _ = fs::rename(&tmp, path);
+            let _ = fs::rename(&tmp, &self.pids_path);
         }
     }
 }
@@ -494,7 +501,7 @@ async fn run_async(
             spawn(&mut c, &what, true)
         })
     };
-    let mut ag = Agents::new(n);
+    let mut ag = Agents::new(n, dir.join(PIDS_FILE), world_pid);
     let mut failure: Option<String> = None;
     for k in 0..n {
         match start_agent(k, false) {
@@ -513,13 +520,8 @@ async fn run_async(
     // By hand: `skywriter fault DIR ACTION SAT` talks to this socket; pids.json lists
     // it with every pid (for signals sent by hand).
     let control = control_socket(dir, run_id.as_str());
-    let pids_path = dir.join(PIDS_FILE);
-    ag.write_pids(
-        &pids_path,
-        world_pid,
-        control.as_ref().map(|c| c.0.as_path()),
-        true,
-    );
+    ag.control = control.as_ref().map(|c| c.0.clone());
+    ag.write_pids(true);
     let mut manual: Vec<Value> = Vec::new();
     let mut last_step: u64 = 0;
 
@@ -557,7 +559,7 @@ async fn run_async(
                                     Ok(k) if k < n => ag.fault(op, k, &start_agent, &mut set),
                                     _ => format!("err bad satellite {sat}"),
                                 };
-                                ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), true);
+                                ag.write_pids(true);
                                 p.line(&format!(
                                     "[{:.2} s] step {step}: {op} agent {sat}: {answer}",
                                     t0.elapsed().as_secs_f64()
@@ -572,7 +574,7 @@ async fn run_async(
                             ["ready", secs] => {
                                 ready_s = secs.parse().ok();
                                 ag.ready = true;
-                                ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), true);
+                                ag.write_pids(true);
                                 p.line(&format!(
                                     "{n} agents connected ({:.2} s after the launch)",
                                     t0.elapsed().as_secs_f64()
@@ -600,7 +602,7 @@ async fn run_async(
                         (Ok(Ok(_)), [op @ ("kill" | "stop" | "cont" | "restart"), sat]) => match sat.parse::<usize>() {
                             Ok(k) if k < n && !world_done => {
                                 let a = ag.fault(op, k, &start_agent, &mut set);
-                                ag.write_pids(&pids_path, world_pid, control.as_ref().map(|c| c.0.as_path()), true);
+                                ag.write_pids(true);
                                 manual.push(serde_json::json!({
                                     "action": op, "sat": k, "source": "manual",
                                     "step": last_step, "at_h": last_step as f64 * s.sim.step_s / 3600.0,
@@ -663,12 +665,7 @@ async fn run_async(
                 ag.pids[k] = None;
                 if ag.killed[k] {
                     // Killed by a fault: reaped, not a failure.
-                    ag.write_pids(
-                        &pids_path,
-                        world_pid,
-                        control.as_ref().map(|c| c.0.as_path()),
-                        !world_done,
-                    );
+                    ag.write_pids(!world_done);
                     continue;
                 }
                 // Killed by a signal somebody sent by hand (its pid is in pids.json):
@@ -676,12 +673,7 @@ async fn run_async(
                 if let (false, Ok(Some(sig))) = (world_done, st.as_ref().map(|x| x.signal())) {
                     ag.killed[k] = true;
                     ag.stopped[k] = false;
-                    ag.write_pids(
-                        &pids_path,
-                        world_pid,
-                        control.as_ref().map(|c| c.0.as_path()),
-                        true,
-                    );
+                    ag.write_pids(true);
                     manual.push(serde_json::json!({
                         "action": "kill", "sat": k, "source": format!("signal {sig}"),
                         "step": last_step, "at_h": last_step as f64 * s.sim.step_s / 3600.0,
@@ -764,7 +756,8 @@ async fn run_async(
     if let Some((path, _)) = &control {
         let _ = fs::remove_file(path);
     }
-    ag.write_pids(&pids_path, world_pid, None, false);
+    ag.control = None;
+    ag.write_pids(false);
     let removed = remove_run_files(run_id.as_str());
     let wall = t0.elapsed().as_secs_f64();
     if let Some(f) = failure {

@@ -145,6 +145,12 @@ pub fn run(a: &RunArgs) -> Result<PathBuf, String> {
         Value::Array(vec![]),
     );
     info.add_to_summary(&mut summary);
+    let late = info.faults.not_reached();
+    if late > 0 {
+        p.line(&format!(
+            "{late} scheduled fault operation(s) after the end of the run, not injected"
+        ));
+    }
     for f in &info.faults.log {
         p.line(&format!(
             "step {} ({:.3} h): fault {} sat {}: {}",

@@ -314,7 +314,10 @@ fn faults_by_hand_with_skywriter_fault_and_with_signals_to_the_listed_pids() {
     assert!(ok, "{msg}");
     assert!(msg.contains("kill agent 2: ok"), "{msg}");
     wait_pids(&out, "agent 2 reaped", |p| p["agents"][2].is_null());
-    assert!(!launcher::processes::pid_alive(pid2) || processes_with(&id).len() <= 7);
+    assert!(
+        !launcher::processes::pid_alive(pid2),
+        "agent 2 (pid {pid2}) still alive"
+    );
     let (ok, msg) = fault_cmd(&out, "restart", 2);
     assert!(ok, "{msg}");
     let p = wait_pids(&out, "agent 2 restarted", |p| p["agents"][2].is_u64());
