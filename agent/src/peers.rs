@@ -53,21 +53,65 @@ impl PeerMemory {
     /// `est.t`; a newer state replaces an older one, never the reverse.
     pub fn hear(&mut self, est: &Estimate, own: usize, age_s: f64) {
         let t_s = est.t - age_s;
-        for p in &est.peers {
-            if p.sat == own || p.sat >= self.n {
-                continue;
+        let n = self.n;
+        let incoming = || est.peers.iter().filter(move |p| p.sat != own && p.sat < n);
+        let heard = |p: &Peer| Heard {
+            sat: p.sat,
+            rel: p.rel,
+            t_s,
+        };
+        let newer = |held: &Heard| held.t_s <= t_s;
+        // The common case: the same peers as held, in the same (ascending) order.
+        if incoming().count() == self.heard.len()
+            && incoming().zip(&self.heard).all(|(p, h)| p.sat == h.sat)
+        {
+            for (p, h) in incoming().zip(self.heard.iter_mut()) {
+                if newer(h) {
+                    *h = heard(p);
+                }
             }
-            let h = Heard {
-                sat: p.sat,
-                rel: p.rel,
-                t_s,
-            };
-            match self.heard.binary_search_by_key(&p.sat, |e| e.sat) {
-                Ok(x) if self.heard[x].t_s <= t_s => self.heard[x] = h,
-                Ok(_) => {}
-                Err(x) => self.heard.insert(x, h),
+            return;
+        }
+        let ascending = incoming()
+            .zip(incoming().skip(1))
+            .all(|(a, b)| a.sat < b.sat);
+        if !ascending {
+            // Any order (even repeats): one at a time.
+            for p in incoming() {
+                match self.heard.binary_search_by_key(&p.sat, |e| e.sat) {
+                    Ok(x) if newer(&self.heard[x]) => self.heard[x] = heard(p),
+                    Ok(_) => {}
+                    Err(x) => self.heard.insert(x, heard(p)),
+                }
+            }
+            return;
+        }
+        // Ascending: one linear merge.
+        let mut merged = Vec::with_capacity(self.heard.len() + est.peers.len());
+        let (mut a, mut b) = (self.heard.iter().peekable(), incoming().peekable());
+        loop {
+            match (a.peek(), b.peek()) {
+                (Some(h), Some(p)) if h.sat == p.sat => {
+                    merged.push(if newer(h) { heard(p) } else { **h });
+                    a.next();
+                    b.next();
+                }
+                (Some(h), Some(p)) if h.sat < p.sat => {
+                    merged.push(**h);
+                    a.next();
+                }
+                (_, Some(p)) => {
+                    merged.push(heard(p));
+                    b.next();
+                }
+                (Some(h), None) => {
+                    merged.push(**h);
+                    a.next();
+                }
+                (None, None) => break,
             }
         }
+        self.heard = merged;
     }
 
     /// Forgets the peers older than the timeout at `t_s`.
@@ -192,5 +236,58 @@ mod tests {
         never.hear(&est(0.0, &[(1, 1.0)]), 0, 0.0);
         never.expire(1e9);
         assert_eq!(never.heard().len(), 1, "timeout 0: never forgotten");
+    }
+
+    /// Hearing equals storing each peer by binary search (the definition: each peer
+    /// once, ascending, its newest state), for rows of the same peers (the fast path),
+    /// ascending rows (the merge) and rows in any order with repeats, old and new.
+    #[test]
+    fn hearing_keeps_each_peers_newest_state_whatever_the_row() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for case in 0..300 {
+            let (own, n) = (rng.random_range(0..12), 12);
+            let mut m = PeerMemory::new(n, 0.0);
+            let mut reference: Vec<Heard> = Vec::new();
+            let same: Vec<bool> = (0..14).map(|_| rng.random::<f64>() < 0.7).collect();
+            for round in 0..6 {
+                let mut sats: Vec<usize> = (0..14)
+                    .filter(|s| match case % 3 {
+                        0 => same[*s],
+                        _ => rng.random::<f64>() < 0.6,
+                    })
+                    .collect();
+                if case % 3 == 2 && !sats.is_empty() {
+                    let m = sats.len();
+                    for x in 0..m {
+                        sats.swap(x, rng.random_range(0..m));
+                    }
+                    sats.push(sats[0]);
+                }
+                let t = 60.0 * round as f64;
+                let age = if rng.random::<f64>() < 0.3 { 90.0 } else { 0.0 };
+                let e = est(
+                    t,
+                    &sats
+                        .iter()
+                        .map(|s| (*s, rng.random::<f64>()))
+                        .collect::<Vec<_>>(),
+                );
+                m.hear(&e, own, age);
+                for p in e.peers.iter().filter(|p| p.sat != own && p.sat < n) {
+                    let h = Heard {
+                        sat: p.sat,
+                        rel: p.rel,
+                        t_s: t - age,
+                    };
+                    match reference.binary_search_by_key(&p.sat, |x| x.sat) {
+                        Ok(x) if reference[x].t_s <= h.t_s => reference[x] = h,
+                        Ok(_) => {}
+                        Err(x) => reference.insert(x, h),
+                    }
+                }
+                assert_eq!(m.heard(), &reference[..], "case {case}, round {round}");
+            }
+        }
     }
 }

@@ -237,16 +237,28 @@ impl Channel {
             row.retain(|p| !blocked_at(&self.windows, step, i, p.sat));
             rec.blocked += (before - row.len()) as u64;
         }
-        self.current = (0..n)
-            .map(|i| {
+        // What each satellite has heard so far.
+        for (i, row) in arriving.iter().enumerate() {
+            let k = &mut self.known[i];
+            merge_newest(k, row);
+            if self.timeout_s > 0.0 {
+                let (t, dt) = (self.timeout_s, self.step_s);
+                k.retain(|e| (step - e.1.min(step)) as f64 * dt <= t);
+            }
+        }
+        let heard: Vec<usize> = arriving.iter().map(Vec::len).collect();
+        self.current = arriving
+            .into_iter()
+            .enumerate()
+            .map(|(i, row)| {
                 let o = own.get(i).copied().flatten()?;
                 Some(Estimate {
                     step,
                     t: t_s,
                     sat: i,
                     own: o,
-                    peers: arriving[i]
-                        .iter()
+                    peers: row
+                        .into_iter()
                         .map(|p| Peer {
                             sat: p.sat,
                             rel: p.rel,
@@ -255,20 +267,6 @@ impl Channel {
                 })
             })
             .collect();
-        // What each satellite has heard so far.
-        for (i, row) in arriving.iter().enumerate() {
-            let k = &mut self.known[i];
-            for p in row {
-                match k.binary_search_by_key(&p.sat, |e| e.0) {
-                    Ok(x) => k[x].1 = k[x].1.max(p.sent),
-                    Err(x) => k.insert(x, (p.sat, p.sent)),
-                }
-            }
-            if self.timeout_s > 0.0 {
-                let (t, dt) = (self.timeout_s, self.step_s);
-                k.retain(|e| (step - e.1.min(step)) as f64 * dt <= t);
-            }
-        }
         // Metrics over the nodes (separated satellites whose agent commands).
         let (labels, count, largest) = links::components(alive, &tracked);
         let nodes: Vec<usize> = (0..n).filter(|k| alive[*k]).collect();
@@ -277,7 +275,7 @@ impl Channel {
         rec.components = count;
         rec.largest = largest;
         rec.degree_mean = nodes.iter().map(|k| tracked[*k].len()).sum::<usize>() as f64 / m;
-        rec.heard_mean = nodes.iter().map(|k| arriving[*k].len()).sum::<usize>() as f64 / m;
+        rec.heard_mean = nodes.iter().map(|k| heard[*k]).sum::<usize>() as f64 / m;
         let (mut known_n, mut age_sum) = (0usize, 0.0);
         for &k in &nodes {
             known_n += self.known[k].len();
@@ -295,7 +293,7 @@ impl Channel {
         self.sent += rec.sent;
         self.lost += rec.lost;
         self.blocked += rec.blocked;
-        self.delivered += arriving.iter().map(|r| r.len() as u64).sum::<u64>();
+        self.delivered += heard.iter().map(|h| *h as u64).sum::<u64>();
         if self.keep_edges {
             let mut e: Vec<(usize, usize, bool)> = Vec::new();
             for (i, list) in tracked.iter().enumerate() {
@@ -358,5 +356,102 @@ impl Channel {
             "final_groups_in_place_frac": last.groups_in_place_frac,
             "final_groups_median_m": last.groups_median_m,
         })
+    }
+}
+
+/// Merges the packets of `row` into `known` (both ascending by sender): each sender's
+/// newest measurement step is kept. Linear in both lengths when `row` is ascending
+/// (as the world builds it); any order is still merged correctly.
+fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Packet]) {
+    let ascending = row.windows(2).all(|w| w[0].sat < w[1].sat);
+    if !ascending {
+        for p in row {
+            match known.binary_search_by_key(&p.sat, |e| e.0) {
+                Ok(x) => known[x].1 = known[x].1.max(p.sent),
+                Err(x) => known.insert(x, (p.sat, p.sent)),
+            }
+        }
+        return;
+    }
+    if known.len() == row.len() && known.iter().zip(row).all(|(k, p)| k.0 == p.sat) {
+        // The common case: the same senders as before.
+        for (k, p) in known.iter_mut().zip(row) {
+            k.1 = k.1.max(p.sent);
+        }
+        return;
+    }
+    let mut merged = Vec::with_capacity(known.len() + row.len());
+    let (mut a, mut b) = (known.iter().peekable(), row.iter().peekable());
+    loop {
+        match (a.peek(), b.peek()) {
+            (Some(k), Some(p)) if k.0 == p.sat => {
+                merged.push((k.0, k.1.max(p.sent)));
+                a.next();
+                b.next();
+            }
+            (Some(k), Some(p)) if k.0 < p.sat => {
+                merged.push(**k);
+                a.next();
+            }
+            (_, Some(p)) => {
+                merged.push((p.sat, p.sent));
+                b.next();
+            }
+            (Some(k), None) => {
+                merged.push(**k);
+                a.next();
+            }
+            (None, None) => break,
+        }
+    }
+    *known = merged;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The merge equals inserting each packet by binary search (the definition: each
+    /// sender once, ascending, with its newest measurement step), for ascending rows,
+    /// rows of the same senders, and rows in any order.
+    #[test]
+    fn merging_a_row_keeps_each_senders_newest_step() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let rel = Relative {
+            p: model::V3::zeros(),
+            v: model::V3::zeros(),
+        };
+        for case in 0..400 {
+            let mut known: Vec<(usize, u64)> = Vec::new();
+            let mut reference: Vec<(usize, u64)> = Vec::new();
+            // A third of the cases hear the same senders every time (the fast path).
+            let same: Vec<bool> = (0..20).map(|_| rng.random::<f64>() < 0.6).collect();
+            for _ in 0..6 {
+                let mut row: Vec<Packet> = Vec::new();
+                for sat in 0..20 {
+                    let draw = rng.random::<f64>() < 0.6;
+                    if (case % 3 == 1 && same[sat]) || (case % 3 != 1 && draw) {
+                        let sent = rng.random_range(0..50);
+                        row.push(Packet { sat, rel, sent });
+                    }
+                }
+                if case % 3 == 0 {
+                    // Any order (an unsorted row takes the general path).
+                    let m = row.len();
+                    for x in 0..m {
+                        row.swap(x, rng.random_range(0..m));
+                    }
+                }
+                merge_newest(&mut known, &row);
+                for p in &row {
+                    match reference.binary_search_by_key(&p.sat, |e| e.0) {
+                        Ok(x) => reference[x].1 = reference[x].1.max(p.sent),
+                        Err(x) => reference.insert(x, (p.sat, p.sent)),
+                    }
+                }
+                assert_eq!(known, reference, "case {case}");
+            }
+        }
     }
 }

@@ -30,10 +30,16 @@ pub fn tracked(
     };
     let reach = cfg.reach_m();
     let k = cfg.max_neighbors as usize;
+    let heard = |j: usize| j != i && alive.get(j).copied().unwrap_or(false) && !blocked(i, j);
+    if !reach.is_finite() && k == 0 {
+        // Everyone in reach and no cap: no distance is needed.
+        return (0..pos.len())
+            .filter(|&j| pos[j].is_some() && heard(j))
+            .collect();
+    }
     let candidates = pos.iter().enumerate().filter_map(|(j, p)| {
         let p = (*p)?;
-        (j != i && alive.get(j).copied().unwrap_or(false) && !blocked(i, j))
-            .then_some((j, (p - ri).norm()))
+        heard(j).then(|| (j, (p - ri).norm()))
     });
     let mut near: Vec<(usize, f64)> = if reach.is_finite() {
         candidates.filter(|(_, d)| *d <= reach).collect()
@@ -41,10 +47,11 @@ pub fn tracked(
         candidates.collect()
     };
     if k > 0 && near.len() > k {
-        // Nearest first, ties by index (a total order: the choice is unique).
-        near.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        // The k nearest, ties by index (a total order: the choice is unique), found in
+        // linear time; then ascending by index again.
+        near.select_nth_unstable_by(k - 1, |a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
         near.truncate(k);
-        near.sort_by_key(|(j, _)| *j);
+        near.sort_unstable_by_key(|(j, _)| *j);
     }
     near.into_iter().map(|(j, _)| j).collect()
 }
@@ -193,6 +200,55 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(tracked(7, &pos, &alive, &all3, none), vec![4, 5, 6]);
+    }
+
+    /// The linear-time selection gives exactly the set of a full sort by (distance,
+    /// index) cut at k, on random swarms with many equal distances (a coarse grid).
+    #[test]
+    fn the_k_nearest_equal_a_full_sort_of_distance_then_index() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let none = |_: usize, _: usize| false;
+        for case in 0..300 {
+            let n = rng.random_range(1..80);
+            let pos: Vec<Option<V3>> = (0..n)
+                .map(|_| {
+                    (rng.random::<f64>() > 0.1).then(|| {
+                        let g =
+                            |r: &mut rand_chacha::ChaCha8Rng| r.random_range(-4..=4) as f64 * 500.0;
+                        V3::new(7e6 + g(&mut rng), g(&mut rng), g(&mut rng))
+                    })
+                })
+                .collect();
+            let alive: Vec<bool> = (0..n).map(|_| rng.random::<f64>() > 0.1).collect();
+            let k = rng.random_range(0..12u32);
+            let cfg = if case % 2 == 0 {
+                range(rng.random_range(500.0..6000.0), k)
+            } else {
+                Links {
+                    max_neighbors: k,
+                    ..Default::default()
+                }
+            };
+            let i = rng.random_range(0..n);
+            let got = tracked(i, &pos, &alive, &cfg, none);
+            // Reference: every candidate, sorted by (distance, index), the first k.
+            let mut want: Vec<(usize, f64)> = match pos[i] {
+                None => Vec::new(),
+                Some(ri) => (0..n)
+                    .filter(|&j| j != i && alive[j])
+                    .filter_map(|j| pos[j].map(|p| (j, (p - ri).norm())))
+                    .filter(|(_, d)| *d <= cfg.reach_m())
+                    .collect(),
+            };
+            want.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            if k > 0 {
+                want.truncate(k as usize);
+            }
+            let mut want: Vec<usize> = want.into_iter().map(|(j, _)| j).collect();
+            want.sort_unstable();
+            assert_eq!(got, want, "case {case}: n {n}, i {i}, k {k}");
+        }
     }
 
     #[test]

@@ -158,15 +158,17 @@ impl Propagator {
         }
         let n = (span / self.max_substep - 1e-9).ceil().max(1.0) as usize;
         let env = &self.env;
-        let mut f = |t: f64, y: &Y| rhs_at(env, slow, act, fluct, t, y);
-        Cartesian::from_vec6(&ode::integrate(
-            self.method,
-            &mut f,
-            t0,
-            &state.to_vec6(),
-            t1,
-            n,
-        ))
+        let y0 = state.to_vec6();
+        // Only the show attitude needs the time; the others get the time-free right-hand
+        // side, so that their integration is compiled on its own (it inlines `rhs`).
+        let y1 = if let Actuation::Track(_) = act {
+            let mut f = |t: f64, y: &Y| rhs_at(env, slow, act, fluct, t, y);
+            ode::integrate(self.method, &mut f, t0, &y0, t1, n)
+        } else {
+            let mut f = |_t: f64, y: &Y| rhs(env, slow, act, fluct, y);
+            ode::integrate(self.method, &mut f, t0, &y0, t1, n)
+        };
+        Cartesian::from_vec6(&y1)
     }
 
     /// Advances every satellite to `t1` with the given per-satellite actuation and

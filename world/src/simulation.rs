@@ -347,16 +347,19 @@ impl Simulation {
         let (sp, sv) = (nav.position_sigma_m, nav.velocity_sigma_mps);
         let noisy = sp > 0.0 || sv > 0.0;
         // splitmix-style mixing of (seed, step, agent) into one stream seed.
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            nav.seed
-                ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9),
-        );
+        // (Seeded only when there is noise to draw: a perfect estimate needs no stream.)
+        let mut rng = noisy.then(|| {
+            ChaCha8Rng::seed_from_u64(
+                nav.seed
+                    ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9),
+            )
+        });
         let mut noise = |sigma: f64| -> V3 {
-            if sigma == 0.0 {
+            let Some(rng) = rng.as_mut().filter(|_| sigma != 0.0) else {
                 return V3::zeros();
-            }
-            let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
+            };
+            let mut g = || -> f64 { StandardNormal.sample(rng) };
             V3::new(g(), g(), g()) * sigma
         };
         let si = self.prop.bodies[i].state;
