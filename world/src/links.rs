@@ -37,15 +37,14 @@ pub fn tracked(
             .filter(|&j| pos[j].is_some() && heard(j))
             .collect();
     }
-    let candidates = pos.iter().enumerate().filter_map(|(j, p)| {
-        let p = (*p)?;
-        heard(j).then(|| (j, (p - ri).norm()))
-    });
-    let mut near: Vec<(usize, f64)> = if reach.is_finite() {
-        candidates.filter(|(_, d)| *d <= reach).collect()
-    } else {
-        candidates.collect()
-    };
+    let mut near: Vec<(usize, f64)> = Vec::with_capacity(pos.len());
+    for (j, p) in pos.iter().enumerate() {
+        let Some(p) = p else { continue };
+        let d = (p - ri).norm();
+        if d <= reach && heard(j) {
+            near.push((j, d));
+        }
+    }
     if k > 0 && near.len() > k {
         // The k nearest, ties by index (a total order: the choice is unique), found in
         // linear time; then ascending by index again.
