@@ -538,7 +538,7 @@ fn f(v: &serde_json::Value) -> Option<f64> {
 }
 
 /// The report's embedded font (plotters' `ab_glyph` text has no system fonts).
-static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT_BYTES: &[u8] = include_bytes!("../../report/assets/DejaVuSans.ttf");
 
 fn main() {
     for style in [FontStyle::Normal, FontStyle::Bold] {

@@ -8,10 +8,13 @@ pub mod inprocess;
 pub mod latency;
 pub mod page;
 pub mod processes;
-pub mod report;
 pub mod run;
 pub mod rundir;
 pub mod sweep;
+
+/// The plots of a run (the `report` crate), under the name the command line has
+/// always used for them.
+pub use ::report;
 
 #[cfg(test)]
 mod limits_props;

@@ -8,12 +8,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// One row of a sweep table.
-#[derive(Clone, Debug)]
-pub struct Row {
-    pub value: String,
-    pub summary: Value,
-}
+pub use report::sweep::Row;
 
 /// Columns of the table: (header, JSON pointer into summary.json). The `live_`
 /// columns are the image of the satellites whose agent answers (equal to the others

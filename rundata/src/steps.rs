@@ -40,10 +40,16 @@ pub struct Steps {
     pub live_in_place_frac: Vec<f64>,
     /// 90th percentile of the observer-plane error of the live satellites, m.
     pub live_plane_p90_m: Vec<f64>,
+    /// The live image's RMS and largest 3-D error and RMS in the image plane, and the
+    /// satellites that have left the swarm (empty for older runs).
+    pub live_rms_m: Vec<f64>,
+    pub live_max_m: Vec<f64>,
+    pub live_plane_rms_m: Vec<f64>,
+    pub left: Vec<f64>,
 }
 
 /// The columns of `steps.csv` as the simulation writes them.
-pub const STEPS_COLUMNS: [&str; 33] = [
+pub const STEPS_COLUMNS: [&str; 37] = [
     "step",
     "t_s",
     "separated",
@@ -77,6 +83,10 @@ pub const STEPS_COLUMNS: [&str; 33] = [
     "live_median_m",
     "live_plane_p90_m",
     "live_in_place_frac",
+    "left",
+    "live_rms_m",
+    "live_max_m",
+    "live_plane_rms_m",
 ];
 
 impl Steps {
@@ -112,14 +122,18 @@ impl Steps {
         let mut c = read_columns(path, &USED)?;
         let (step, separated, plane_p90_m) = (c.take(0), c.take(1), c.take(2));
         let t_h = c.take(3).into_iter().map(|t| t / 3600.0).collect();
-        let (live, live_median_m, live_in_place_frac, live_plane_p90_m) = match read_columns(
+        // Columns added over time, each group empty when an older run lacks it.
+        let (live, live_median_m, live_in_place_frac) =
+            match read_columns(path, &["live", "live_median_m", "live_in_place_frac"]) {
+                Ok(mut l) => (l.take(0), l.take(1), l.take(2)),
+                Err(_) => Default::default(),
+            };
+        let live_plane_p90_m = read_columns(path, &["live_plane_p90_m"])
+            .map(|mut l| l.take(0))
+            .unwrap_or_default();
+        let (left, live_rms_m, live_max_m, live_plane_rms_m) = match read_columns(
             path,
-            &[
-                "live",
-                "live_median_m",
-                "live_in_place_frac",
-                "live_plane_p90_m",
-            ],
+            &["left", "live_rms_m", "live_max_m", "live_plane_rms_m"],
         ) {
             Ok(mut l) => (l.take(0), l.take(1), l.take(2), l.take(3)),
             Err(_) => Default::default(),
@@ -132,6 +146,10 @@ impl Steps {
             live_median_m,
             live_in_place_frac,
             live_plane_p90_m,
+            left,
+            live_rms_m,
+            live_max_m,
+            live_plane_rms_m,
             t_h,
             n: c.take(4),
             plane_rms_m: c.take(5),
@@ -153,6 +171,21 @@ impl Steps {
     /// Index of the last row with a finite time.
     pub fn last(&self) -> Option<usize> {
         self.t_h.iter().rposition(|t| t.is_finite())
+    }
+
+    /// Whether some satellite in the swarm was not live (no fresh command) at some step,
+    /// or some satellite left the swarm: the headlines then describe the live swarm.
+    pub fn degraded(&self) -> bool {
+        self.live
+            .iter()
+            .zip(&self.n)
+            .any(|(l, n)| l.is_finite() && l < n)
+            || self.left.iter().any(|l| *l > 0.0)
+    }
+
+    /// Column `v` at row `i`, if it has one.
+    pub fn at(v: &[f64], i: usize) -> Option<f64> {
+        v.get(i).copied().filter(|x| x.is_finite())
     }
 
     /// The rows of the live page (runs written before the live columns existed show

@@ -10,7 +10,13 @@ pub struct Summary {
     pub mode: Option<String>,
     pub satellites: Option<f64>,
     pub converged_h: Option<f64>,
+    pub converged_strict_h: Option<f64>,
     pub image_formed_h: Option<f64>,
+    /// The same times for the live swarm's image.
+    pub live_converged_h: Option<f64>,
+    pub live_image_formed_h: Option<f64>,
+    /// Satellites that left the swarm: (time h, satellite, reason).
+    pub left_swarm: Vec<(f64, usize, String)>,
     pub spacing_m: Option<f64>,
     /// The faults injected: (time h, action, satellite).
     pub faults: Vec<(f64, String, usize)>,
@@ -44,7 +50,25 @@ impl Summary {
             mode: text("mode"),
             satellites: num("satellites"),
             converged_h: num("converged_h"),
+            converged_strict_h: num("converged_strict_h"),
             image_formed_h: num("image_formed_h"),
+            live_converged_h: num("live_converged_h"),
+            live_image_formed_h: num("live_image_formed_h"),
+            left_swarm: v
+                .get("left_swarm")
+                .and_then(|f| f.as_array())
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|f| {
+                            Some((
+                                f.get("t_h")?.as_f64()?,
+                                f.get("sat")?.as_u64()? as usize,
+                                f.get("reason")?.as_str()?.to_string(),
+                            ))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
             spacing_m: num("spacing_m").filter(|s| *s > 0.0),
             faults: v
                 .get("faults")

@@ -7,172 +7,15 @@
 //! The frame shown is the hourly frame with the most components (the latest of them),
 //! or the last step when the graph never splits.
 
-use super::data::{read_columns, Pixel};
 use super::plots::{
-    draw_panel, er, header, image_view, Ctx, Panel, Series, YRange, C_BLUE, C_GREEN, C_GREY,
-    C_LIGHT, C_ORANGE, C_PURPLE, C_RED, FONT, R,
+    draw_panel, er, faint_desired_style, ground, header, image_legend, image_mesh, image_view,
+    off_view_markers, Ctx, Panel, Series, YRange, C_BLUE, C_GREEN, C_GREY, C_LIGHT, C_ORANGE,
+    C_PURPLE, C_RED, FONT, R,
 };
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
-
-/// The link columns of `steps.csv`.
-#[derive(Debug, Clone, Default)]
-pub struct LinkSteps {
-    pub t_h: Vec<f64>,
-    pub components: Vec<f64>,
-    pub largest: Vec<f64>,
-    pub nodes: Vec<f64>,
-    pub heard: Vec<f64>,
-    pub known: Vec<f64>,
-    pub age_s: Vec<f64>,
-    pub median_m: Vec<f64>,
-    pub groups_median_m: Vec<f64>,
-    pub in_place: Vec<f64>,
-    pub groups_in_place: Vec<f64>,
-}
-
-impl LinkSteps {
-    /// None for a run directory written before the link columns existed.
-    pub fn load(path: &Path) -> Result<Option<Self>, String> {
-        const COLS: [&str; 11] = [
-            "t_s",
-            "links_components",
-            "links_largest",
-            "links_nodes",
-            "links_heard_mean",
-            "links_known_mean",
-            "links_age_mean_s",
-            "median_m",
-            "links_groups_median_m",
-            "in_place_frac",
-            "links_groups_in_place_frac",
-        ];
-        let mut c = match read_columns(path, &COLS) {
-            Ok(c) => c,
-            Err(e) if e.contains("missing column") => return Ok(None),
-            Err(e) => return Err(e),
-        };
-        Ok(Some(LinkSteps {
-            t_h: c.take(0).into_iter().map(|t| t / 3600.0).collect(),
-            components: c.take(1),
-            largest: c.take(2),
-            nodes: c.take(3),
-            heard: c.take(4),
-            known: c.take(5),
-            age_s: c.take(6),
-            median_m: c.take(7),
-            groups_median_m: c.take(8),
-            in_place: c.take(9),
-            groups_in_place: c.take(10),
-        }))
-    }
-}
-
-/// From summary.json: the `[links]` settings in words, and the link faults (time h,
-/// action). A missing file gives neither.
-pub fn describe(path: &Path) -> Result<(String, Vec<(f64, String)>), String> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(_) => return Ok((String::new(), Vec::new())),
-    };
-    let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| format!("summary.json: not valid JSON: {e}"))?;
-    let l = &v["links"];
-    let mut parts = Vec::new();
-    match (l["model"].as_str(), l["range_m"].as_f64()) {
-        (Some("range"), Some(r)) => parts.push(format!("range {} km", r / 1000.0)),
-        (Some(m), _) => parts.push(format!("model {m}")),
-        _ => {}
-    }
-    if let Some(k) = l["max_neighbors"].as_u64().filter(|k| *k > 0) {
-        parts.push(format!("{k} nearest"));
-    }
-    if let Some(p) = l["loss"].as_f64().filter(|p| *p > 0.0) {
-        parts.push(format!("loss {p}"));
-    }
-    if let Some(d) = l["latency_steps"].as_u64().filter(|d| *d > 0) {
-        parts.push(format!("latency {d} steps"));
-    }
-    if let Some(p) = l["period_steps"].as_u64().filter(|p| *p > 1) {
-        parts.push(format!("every {p} steps"));
-    }
-    let faults = v["faults"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|f| {
-                    let action = f["action"].as_str()?;
-                    matches!(action, "partition" | "partition_end" | "jam" | "jam_end")
-                        .then(|| Some((f["at_h"].as_f64()?, action.to_string())))?
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    Ok((parts.join(", "), faults))
-}
-
-/// One frame of the graph: time (h) and the edges (a, b, mutual).
-pub type EdgeFrame = (f64, Vec<(usize, usize, bool)>);
-
-/// `links_edges.csv`, grouped by time.
-pub fn load_edges(path: &Path) -> Result<Vec<EdgeFrame>, String> {
-    let mut c = read_columns(path, &["t_s", "a", "b", "mutual"])?;
-    let (t, a, b, m) = (c.take(0), c.take(1), c.take(2), c.take(3));
-    let mut frames: Vec<EdgeFrame> = Vec::new();
-    for i in 0..t.len() {
-        if !(t[i].is_finite() && a[i] >= 0.0 && b[i] >= 0.0) {
-            continue;
-        }
-        let e = (a[i] as usize, b[i] as usize, m[i] > 0.5);
-        let th = t[i] / 3600.0;
-        match frames.last_mut() {
-            Some((ft, v)) if *ft == th => v.push(e),
-            _ => frames.push((th, vec![e])),
-        }
-    }
-    Ok(frames)
-}
-
-/// One frame of `image_frames.csv`: (time h, [(sat, pixel)]).
-pub type SatFrame = (f64, Vec<(usize, Pixel)>);
-
-/// `image_frames.csv` with the satellite of each row.
-pub fn load_sat_frames(path: &Path) -> Result<Vec<SatFrame>, String> {
-    let mut c = read_columns(
-        path,
-        &["t_s", "sat", "x_m", "y_m", "z_m", "dx_m", "dy_m", "dz_m"],
-    )?;
-    let t = c.take(0);
-    let sat = c.take(1);
-    let (x, y, z, dx, dy, dz) = (
-        c.take(2),
-        c.take(3),
-        c.take(4),
-        c.take(5),
-        c.take(6),
-        c.take(7),
-    );
-    let mut frames: Vec<(f64, Vec<(usize, Pixel)>)> = Vec::new();
-    for i in 0..t.len() {
-        if !(t[i].is_finite() && sat[i] >= 0.0) {
-            continue;
-        }
-        let p = Pixel::at(x[i], y[i], z[i], dx[i], dy[i], dz[i]);
-        let th = t[i] / 3600.0;
-        let k = sat[i] as usize;
-        match frames.last_mut() {
-            // A time written twice (the last step is also a 10-min frame): once.
-            Some((ft, v)) if *ft == th => {
-                if !v.iter().any(|(s, _)| *s == k) {
-                    v.push((k, p))
-                }
-            }
-            _ => frames.push((th, vec![(k, p)])),
-        }
-    }
-    Ok(frames)
-}
+use rundata::image::Pixel;
+use rundata::links::{EdgeFrame, LinkSteps};
 
 /// The frame to draw: the latest hourly frame with the most components of the graph
 /// (read from the steps), else the last.
@@ -232,11 +75,6 @@ pub fn largest_group(sats: &[(usize, Pixel)], edges: &[(usize, usize, bool)]) ->
         .collect();
     g.sort_unstable();
     g
-}
-
-/// Ground view of a position in km: (x, −y), as the sky image plots.
-fn ground(x: f64, y: f64) -> (f64, f64) {
-    (x / 1000.0, -y / 1000.0)
 }
 
 /// The graph over the sky image at one time: desired pixels, satellites, edges.
@@ -314,17 +152,8 @@ fn graph_over_image<DB: DrawingBackend>(
         .y_label_area_size(60)
         .build_cartesian_2d(v.x.0..v.x.1, v.y.0..v.y.1)
         .map_err(er)?;
-    chart
-        .configure_mesh()
-        .x_desc("along-track x (km) →")
-        .y_desc("−cross-track (km)")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 17))
-        .light_line_style(RGBColor(240, 240, 240))
-        .max_light_lines(4)
-        .draw()
-        .map_err(er)?;
-    let des_style = ShapeStyle::from(RGBColor(240, 150, 150)).stroke_width(2);
+    image_mesh(&mut chart, &v, (15, 17), false)?;
+    let des_style = faint_desired_style();
     chart
         .draw_series(
             sats.iter()
@@ -373,35 +202,8 @@ fn graph_over_image<DB: DrawingBackend>(
         .map_err(er)?
         .label(format!("satellites ({})", sats.len()))
         .legend(move |(x, y)| Circle::new((x + 10, y), 3, act));
-    if !act_out.is_empty() {
-        let st = ShapeStyle::from(C_GREY).filled();
-        let (cx, cy) = (0.5 * (v.x.0 + v.x.1), 0.5 * (v.y.0 + v.y.1));
-        let (hx, hy) = (0.5 * (v.x.1 - v.x.0) * 0.98, 0.5 * (v.y.1 - v.y.0) * 0.98);
-        let edge: Vec<(f64, f64)> = act_out
-            .iter()
-            .map(|p| {
-                let (dx, dy) = (p.0 - cx, p.1 - cy);
-                let k = (dx.abs() / hx).max(dy.abs() / hy).max(1e-12);
-                (cx + dx / k, cy + dy / k)
-            })
-            .collect();
-        chart
-            .draw_series(edge.iter().map(|p| TriangleMarker::new(*p, 5, st)))
-            .map_err(er)?
-            .label(format!(
-                "{} off the view (on the border, towards them)",
-                act_out.len()
-            ))
-            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, st));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(C_LIGHT)
-        .draw()
-        .map_err(er)
+    off_view_markers(&mut chart, &v, &act_out)?;
+    image_legend(&mut chart, 14)
 }
 
 /// The link faults of the run as vertical lines.

@@ -11,7 +11,6 @@ use super::plots::{
     er, finite_minmax, fmt_num, header, log_ticks, pad_range, C_BLUE, C_BROWN, C_GREEN, C_GREY,
     C_ORANGE, C_PURPLE, C_RED, FONT, R,
 };
-use crate::sweep::Row;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -19,6 +18,13 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde_json::Value;
 use std::path::Path;
+
+/// One row of a sweep table: the swept value and the run's summary.json.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub value: String,
+    pub summary: Value,
+}
 
 /// Size of `sweep.png`.
 pub const SIZE: (u32, u32) = (1200, 1000);
@@ -733,7 +739,7 @@ mod tests {
                 summary: json!({}),
             },
         ];
-        crate::report::ensure_font().unwrap();
+        crate::ensure_font().unwrap();
         let mut svg = String::new();
         {
             let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();

@@ -1,11 +1,11 @@
 //! The individual plots, generic over the drawing backend (PNG bitmap or SVG).
 
-use super::data::{Pixel, Steps, Summary};
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use rundata::{image::Pixel, steps::Steps, summary::Summary};
 
 /// A point of a plot.
 type Xy = (f64, f64);
@@ -1209,7 +1209,7 @@ pub fn live_image<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, ctx: &Ctx) 
 // The image as seen from the ground
 
 /// Ground view of pixel positions in km: (x, −y).
-fn ground(x: f64, y: f64) -> (f64, f64) {
+pub fn ground(x: f64, y: f64) -> (f64, f64) {
     (x / 1000.0, -y / 1000.0)
 }
 
@@ -1304,6 +1304,85 @@ pub const IMG_MARGIN: u32 = 15;
 pub const IMG_XLAB: u32 = 55;
 pub const IMG_YLAB: u32 = 80;
 
+/// A chart of the ground view, km on both axes.
+pub type ImageChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The desired pixels drawn faintly (under satellites or edges).
+pub fn faint_desired_style() -> ShapeStyle {
+    ShapeStyle::from(RGBColor(240, 150, 150)).stroke_width(2)
+}
+
+/// The axes of a ground-view chart: along-track x and −cross-track in km, light grid;
+/// `fonts` = (tick labels, axis names); `ticks` labels the ticks to the view's span
+/// ([`fmt_tick`]) instead of plotters' default.
+pub fn image_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ImageChart<'a, DB>,
+    v: &View,
+    fonts: (u32, u32),
+    ticks: bool,
+) -> R {
+    let xspan = v.x.1 - v.x.0;
+    let yspan = v.y.1 - v.y.0;
+    let fx = |x: &f64| fmt_tick(*x, xspan);
+    let fy = |y: &f64| fmt_tick(*y, yspan);
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc("along-track x (km) →")
+        .y_desc("−cross-track (km)")
+        .label_style((FONT, fonts.0))
+        .axis_desc_style((FONT, fonts.1));
+    if ticks {
+        mesh.x_label_formatter(&fx).y_label_formatter(&fy);
+    }
+    mesh.light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(4)
+        .draw()
+        .map_err(er)
+}
+
+/// Satellites off the view (ground km): a grey marker on the view's border in the
+/// direction of each, with a legend entry.
+pub fn off_view_markers<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ImageChart<'a, DB>,
+    v: &View,
+    out: &[Xy],
+) -> R {
+    if out.is_empty() {
+        return Ok(());
+    }
+    let st = ShapeStyle::from(C_GREY).filled();
+    let (cx, cy) = (0.5 * (v.x.0 + v.x.1), 0.5 * (v.y.0 + v.y.1));
+    let (hx, hy) = (0.5 * (v.x.1 - v.x.0) * 0.98, 0.5 * (v.y.1 - v.y.0) * 0.98);
+    let edge: Vec<(f64, f64)> = out
+        .iter()
+        .map(|p| {
+            let (dx, dy) = (p.0 - cx, p.1 - cy);
+            let k = (dx.abs() / hx).max(dy.abs() / hy).max(1e-12);
+            (cx + dx / k, cy + dy / k)
+        })
+        .collect();
+    chart
+        .draw_series(edge.iter().map(|p| TriangleMarker::new(*p, 5, st)))
+        .map_err(er)?
+        .label(format!(
+            "{} off the view (on the border, towards them)",
+            out.len()
+        ))
+        .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, st));
+    Ok(())
+}
+
+/// The legend of a ground-view chart, upper right, over a pale background.
+pub fn image_legend<'a, DB: DrawingBackend + 'a>(chart: &mut ImageChart<'a, DB>, font: u32) -> R {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, font))
+        .background_style(WHITE.mix(0.85))
+        .border_style(C_LIGHT)
+        .draw()
+        .map_err(er)
+}
+
 /// Draws pixels (desired faint/red circles, actual black dots) in a view; used by the final
 /// image and by the animation frames. Returns how many satellites are outside the view.
 pub fn draw_image_chart<DB: DrawingBackend>(
@@ -1333,20 +1412,7 @@ pub fn draw_image_chart<DB: DrawingBackend>(
         .build_cartesian_2d(v.x.0..v.x.1, v.y.0..v.y.1)
         .map_err(er)?;
     let fs = |s: f64| (s * font_scale).round() as u32;
-    let xspan = v.x.1 - v.x.0;
-    let yspan = v.y.1 - v.y.0;
-    chart
-        .configure_mesh()
-        .x_desc("along-track x (km) →")
-        .y_desc("−cross-track (km)")
-        .label_style((FONT, fs(16.0)))
-        .axis_desc_style((FONT, fs(18.0)))
-        .x_label_formatter(&|x| fmt_tick(*x, xspan))
-        .y_label_formatter(&|y| fmt_tick(*y, yspan))
-        .light_line_style(RGBColor(240, 240, 240))
-        .max_light_lines(4)
-        .draw()
-        .map_err(er)?;
+    image_mesh(&mut chart, &v, (fs(16.0), fs(18.0)), true)?;
 
     let sp_px = sp.map(|s| s / 1000.0 / v.km_per_px).unwrap_or(20.0);
     let r_des = (0.33 * sp_px).clamp(3.0, 14.0).round() as i32;
@@ -1374,7 +1440,7 @@ pub fn draw_image_chart<DB: DrawingBackend>(
     act_out.extend(dead_out);
 
     let des_style = if faint_desired {
-        ShapeStyle::from(RGBColor(240, 150, 150)).stroke_width(2)
+        faint_desired_style()
     } else {
         ShapeStyle::from(C_RED).stroke_width(2)
     };
@@ -1417,37 +1483,9 @@ pub fn draw_image_chart<DB: DrawingBackend>(
             ))
             .legend(move |(x, y)| Cross::new((x + 10, y), 4, st));
     }
-    if !act_out.is_empty() {
-        // Satellites off the view: a grey marker on the border in their direction.
-        let st = ShapeStyle::from(C_GREY).filled();
-        let (cx, cy) = (0.5 * (v.x.0 + v.x.1), 0.5 * (v.y.0 + v.y.1));
-        let (hx, hy) = (0.5 * (v.x.1 - v.x.0) * 0.98, 0.5 * (v.y.1 - v.y.0) * 0.98);
-        let edge: Vec<(f64, f64)> = act_out
-            .iter()
-            .map(|p| {
-                let (dx, dy) = (p.0 - cx, p.1 - cy);
-                let k = (dx.abs() / hx).max(dy.abs() / hy).max(1e-12);
-                (cx + dx / k, cy + dy / k)
-            })
-            .collect();
-        chart
-            .draw_series(edge.iter().map(|p| TriangleMarker::new(*p, 5, st)))
-            .map_err(er)?
-            .label(format!(
-                "{} off the view (on the border, towards them)",
-                act_out.len()
-            ))
-            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, st));
-    }
+    off_view_markers(&mut chart, &v, &act_out)?;
     if legend {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, fs(15.0)))
-            .background_style(WHITE.mix(0.85))
-            .border_style(C_LIGHT)
-            .draw()
-            .map_err(er)?;
+        image_legend(&mut chart, fs(15.0))?;
     } else if !act_out.is_empty() {
         let pos = (v.x.0 + 8.0 * v.km_per_px, v.y.0 + 8.0 * v.km_per_px);
         chart

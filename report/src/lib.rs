@@ -27,7 +27,6 @@
 //! A malformed file gives an error naming it.
 
 mod anim;
-mod data;
 mod latency;
 pub mod links;
 pub mod plots;
@@ -38,8 +37,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-use data::{Steps, Summary};
 use plots::Ctx;
+use rundata::image;
+use rundata::steps::Steps;
+use rundata::summary::Summary;
 
 /// The DejaVu Sans font (licence in `assets/DejaVuSans-LICENSE.txt`).
 static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -55,7 +56,7 @@ pub struct ReportOptions {
 }
 
 /// Registers the embedded font for the family names plotters may ask for (once).
-pub(crate) fn ensure_font() -> Result<(), String> {
+pub fn ensure_font() -> Result<(), String> {
     static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     DONE.get_or_init(|| {
         for family in ["sans-serif", "serif", "monospace"] {
@@ -171,13 +172,13 @@ pub fn draw_all(dir: &Path, opts: &ReportOptions) -> Result<Vec<PathBuf>, String
     let steps = Steps::load(&steps_path)?;
     let image_path = dir.join("image_final.csv");
     let image = if image_path.is_file() {
-        Some(data::load_image(&image_path)?)
+        Some(image::load_image(&image_path)?)
     } else {
         None
     };
     let frames_path = dir.join("image_frames.csv");
     let frames = if frames_path.is_file() {
-        Some(data::load_frames(&frames_path)?)
+        Some(image::load_frames(&frames_path)?)
     } else {
         None
     };
@@ -214,7 +215,7 @@ pub fn draw_all(dir: &Path, opts: &ReportOptions) -> Result<Vec<PathBuf>, String
     }
     let lat_csv = dir.join("latency.csv");
     if lat_csv.is_file() {
-        let hist = latency::load(&lat_csv)?;
+        let hist = rundata::latency::load(&lat_csv)?;
         let png = dir.join("latency.png");
         let title = format!("{} — world↔agent messaging latency", ctx.name);
         guarded(&png, || {
@@ -254,17 +255,17 @@ fn links_plot(dir: &Path, ctx: &Ctx, steps_path: &Path) -> Result<Option<PathBuf
     if !edges_path.is_file() {
         return Ok(None);
     }
-    let Some(ls) = links::LinkSteps::load(steps_path)? else {
+    let Some(ls) = rundata::links::LinkSteps::load(steps_path)? else {
         return Ok(None);
     };
-    let edges = links::load_edges(&edges_path)?;
+    let edges = rundata::links::load_edges(&edges_path)?;
     let frames_path = dir.join("image_frames.csv");
     let frames = if frames_path.is_file() {
-        links::load_sat_frames(&frames_path)?
+        rundata::links::load_sat_frames(&frames_path)?
     } else {
         Vec::new()
     };
-    let (what, faults) = links::describe(&dir.join("summary.json"))?;
+    let (what, faults) = rundata::links::describe(&dir.join("summary.json"))?;
     let png = dir.join("links.png");
     guarded(&png, || {
         let root = BitMapBackend::new(&png, (2000, 1150)).into_drawing_area();
@@ -277,6 +278,7 @@ fn links_plot(dir: &Path, ctx: &Ctx, steps_path: &Path) -> Result<Option<PathBuf
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rundata::image::Pixel;
     use std::fmt::Write as _;
 
     /// A unique temporary directory, removed on drop.
@@ -341,7 +343,7 @@ mod tests {
         let des = ipm_pixels(spacing);
         let dt = 30.0;
         let t_end = rows as f64 * dt;
-        let mut s = data::STEPS_COLUMNS.join(",");
+        let mut s = rundata::steps::STEPS_COLUMNS.join(",");
         s.push('\n');
         for i in 0..rows {
             let t = i as f64 * dt;
@@ -620,7 +622,7 @@ mod tests {
             );
         }
         let t0 = std::time::Instant::now();
-        let frames = data::load_frames(&tmp.0.join("image_frames.csv")).unwrap();
+        let frames = image::load_frames(&tmp.0.join("image_frames.csv")).unwrap();
         anim::draw_gif(&tmp.0.join("image.gif"), &frames, "x", Some(500.0), false).unwrap();
         println!(
             "image.gif alone: {:.2} s, {} frames, {} bytes",
@@ -700,7 +702,7 @@ mod tests {
     fn header_only_and_nan_rows_do_not_fail() {
         let tmp = TempDir::new("empty");
         write_run(&tmp.0, 1, false);
-        let header = data::STEPS_COLUMNS.join(",");
+        let header = rundata::steps::STEPS_COLUMNS.join(",");
         std::fs::write(tmp.0.join("steps.csv"), format!("{header}\n")).unwrap();
         std::fs::write(
             tmp.0.join("image_final.csv"),
@@ -715,8 +717,8 @@ mod tests {
             empty < 200,
             "in_place.png without rows: {empty} green pixels"
         );
-        let nan_row = vec!["NaN"; data::STEPS_COLUMNS.len()].join(",");
-        let row = vec!["1"; data::STEPS_COLUMNS.len()].join(",");
+        let nan_row = vec!["NaN"; rundata::steps::STEPS_COLUMNS.len()].join(",");
+        let row = vec!["1"; rundata::steps::STEPS_COLUMNS.len()].join(",");
         std::fs::write(
             tmp.0.join("steps.csv"),
             format!("{header}\n{nan_row}\n{row}\n{nan_row}\n"),
@@ -737,13 +739,13 @@ mod tests {
     fn extreme_values_do_not_fail() {
         let tmp = TempDir::new("extreme");
         write_run(&tmp.0, 1, false);
-        let header = data::STEPS_COLUMNS.join(",");
+        let header = rundata::steps::STEPS_COLUMNS.join(",");
         let mut s = format!("{header}\n");
         for (i, v) in ["1e300", "-1e300", "1e-300", "0", "inf", "-inf", "-5", "nan"]
             .iter()
             .enumerate()
         {
-            let mut row = vec![v.to_string(); data::STEPS_COLUMNS.len()];
+            let mut row = vec![v.to_string(); rundata::steps::STEPS_COLUMNS.len()];
             row[1] = (i as f64 * 30.0).to_string();
             s.push_str(&row.join(","));
             s.push('\n');
@@ -802,7 +804,7 @@ mod tests {
             "t_s,sat,x_m,y_m,z_m,dx_m,dy_m,dz_m\n600,1,1,0,0,0,0,0\n0,1,2,0,0,0,0,0\n600,2,3,0,0,0,0,0\n0,2,4,0,0,0,0,0\n",
         )
         .unwrap();
-        let f = data::load_frames(&p).unwrap();
+        let f = image::load_frames(&p).unwrap();
         assert_eq!(f.len(), 2);
         assert_eq!((f[0].0, f[1].0), (0.0, 600.0 / 3600.0));
         let xs: Vec<f64> = f[1].1.iter().map(|p| p.x).collect();
@@ -840,9 +842,9 @@ mod tests {
 
     #[test]
     fn image_view_has_equal_aspect() {
-        let px: Vec<data::Pixel> = ipm_pixels(500.0)
+        let px: Vec<Pixel> = ipm_pixels(500.0)
             .into_iter()
-            .map(|(x, y)| data::Pixel::at(x, y, 0.0, x, y, 0.0))
+            .map(|(x, y)| Pixel::at(x, y, 0.0, x, y, 0.0))
             .collect();
         for (pw, ph) in [(1000, 600), (500, 900), (300, 300)] {
             let v = plots::image_view(&px, Some(500.0), pw, ph, 0);
@@ -891,7 +893,18 @@ mod tests {
         while !sim.done() {
             let active: Vec<bool> = (0..n).map(|k| Some(k) != dead || sim.step < 10).collect();
             sim.prepare_estimates();
-            let cmds = crate::inprocess::step_commands(&sim, &mut agents, &active, 1);
+            // The in-process driver's step, on one thread (launcher::inprocess).
+            let cmds: Vec<_> = agents
+                .iter_mut()
+                .enumerate()
+                .map(|(i, a)| {
+                    let a = a.as_mut()?;
+                    if !sim.in_swarm(i) || !active[i] {
+                        return None;
+                    }
+                    Some(a.command(&sim.estimate_of(i)?))
+                })
+                .collect();
             sim.apply(&cmds);
             sim.record();
             sim.advance();
@@ -912,7 +925,7 @@ mod tests {
     #[test]
     fn upright_turns_the_image_back_to_its_pixels() {
         let (tmp, sim) = tiny_run("upright", None);
-        let px = data::load_image(&tmp.0.join("image_final.csv")).unwrap();
+        let px = image::load_image(&tmp.0.join("image_final.csv")).unwrap();
         let last = sim.records.last().unwrap();
         let psi = plots::image_phase(&px).unwrap();
         // The phase the metrics used, ≈ 0.5 h of a 1.53 h orbit: turned ≈ 117°.
@@ -939,7 +952,7 @@ mod tests {
             );
             assert!((p.dx - want[0]).abs() > 1.0 || (p.dy - want[1]).abs() > 1.0);
             // The error is the same in both frames.
-            let e = |q: &data::Pixel| (q.x - q.dx).hypot(q.y - q.dy);
+            let e = |q: &Pixel| (q.x - q.dx).hypot(q.y - q.dy);
             assert!((e(&u) - e(p)).abs() < 1e-6);
             assert!(p.live);
         }
@@ -982,18 +995,15 @@ mod tests {
         let last = sim.records.last().unwrap();
         assert_eq!((last.live, last.separated), (5, 6));
         // image_final.csv marks it and is centred on the five live satellites.
-        let px = data::load_image(&tmp.0.join("image_final.csv")).unwrap();
+        let px = image::load_image(&tmp.0.join("image_final.csv")).unwrap();
         let live: Vec<bool> = px.iter().map(|p| p.live).collect();
         assert_eq!(live, [true, true, true, false, true, true]);
-        let mean = |f: &dyn Fn(&data::Pixel) -> f64, all: bool| {
+        let mean = |f: &dyn Fn(&Pixel) -> f64, all: bool| {
             let v: Vec<f64> = px.iter().filter(|p| all || p.live).map(f).collect();
             v.iter().sum::<f64>() / v.len() as f64
         };
-        for f in [
-            &|p: &data::Pixel| p.x,
-            &|p: &data::Pixel| p.y,
-            &|p: &data::Pixel| p.dx,
-        ] as [&dyn Fn(&data::Pixel) -> f64; 3]
+        for f in
+            [&|p: &Pixel| p.x, &|p: &Pixel| p.y, &|p: &Pixel| p.dx] as [&dyn Fn(&Pixel) -> f64; 3]
         {
             assert!(mean(f, false).abs() < 1e-6, "{}", mean(f, false));
         }

@@ -7,12 +7,12 @@
 //! stored (the rest transparent): small and quick compared with plotters' own GIF
 //! backend, which quantises every full frame anew.
 
-use super::data::Pixel;
 use super::plots::{
     draw_image_chart, er, finite_minmax, header, image_phase, spacing_estimate, turn_note, C_RED,
     IMG_MARGIN, IMG_XLAB, IMG_YLAB, R,
 };
 use plotters::prelude::*;
+use rundata::image::Pixel;
 use std::path::Path;
 
 /// At most this many frames (the frames of the file are thinned evenly, the last kept).
