@@ -84,13 +84,27 @@ function drawSky() {
     return;
   }
   const up = $('upright').checked;
+  const st = satStates(S.replay ? f.step : undefined);
+  const isLive = (s) => s.fresh && (st[s.sat] || 'live') !== 'killed' && st[s.sat] !== 'stopped';
   // The ground view of the report's image plots, (x, −y) with y up: along-track x to
   // the right, cross-track y downwards (the canvas's y grows downwards).
   const P = f.sats.map((s) => {
     const [x, y] = rotated(s.x, s.y, f.phase, up);
     const [dx, dy] = rotated(s.dx, s.dy, f.phase, up);
-    return { sat: s.sat, x, y, dx, dy, fresh: s.fresh };
+    return { sat: s.sat, x, y, dx, dy, fresh: s.fresh, live: isLive(s) };
   });
+  // Positions are relative to the centroid of the whole swarm; satellites that are not
+  // live (killed, stopped, silent) drift off and pull it along. The live satellites are
+  // drawn about their own centroid set on that of their pixels, as the report's final
+  // image draws the live swarm: a shift of all by the mean of (pixel − position) over
+  // the live ones (none when every satellite is live).
+  const L = P.filter((p) => p.live);
+  const shifted = L.length > 0 && L.length < P.length;
+  if (shifted) {
+    const ox = L.reduce((a, p) => a + p.dx - p.x, 0) / L.length;
+    const oy = L.reduce((a, p) => a + p.dy - p.y, 0) / L.length;
+    for (const p of P) { p.x += ox; p.y += oy; }
+  }
   let xs = P.map((p) => p.dx), ys = P.map((p) => p.dy);
   if ($('fitall').checked) { xs = xs.concat(P.map((p) => p.x)); ys = ys.concat(P.map((p) => p.y)); }
   const span = Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys),
@@ -108,7 +122,6 @@ function drawSky() {
     g.strokeStyle = PIXEL; g.lineWidth = 1.5;
     for (const p of P) { g.beginPath(); g.arc(X(p.dx), Y(p.dy), 7, 0, 2 * Math.PI); g.stroke(); }
   }
-  const st = satStates(S.replay ? f.step : undefined);
   view.pts = [];
   for (const p of P) {
     let x = X(p.x), y = Y(p.y);
@@ -125,7 +138,7 @@ function drawSky() {
     view.pts.push({ sat: p.sat, x, y, state: k });
   }
   g.fillStyle = '#8a96b3';
-  g.fillText(`${up ? 'upright (turned back by the phase ' + (f.phase % (2 * Math.PI)).toFixed(2) + ' rad)' : 'as seen now'} · step ${f.step}`, 16, 18);
+  g.fillText(`${up ? 'upright (turned back by the phase ' + (f.phase % (2 * Math.PI)).toFixed(2) + ' rad)' : 'as seen now'}${shifted ? ` · centred on the ${L.length} live` : ''} · step ${f.step}`, 16, 18);
 }
 
 // Where satellite k is drawn, in page coordinates (tests click there).
@@ -169,22 +182,34 @@ function tRange() {
   return [0, Math.max(dur, 1e-6)];
 }
 
-function drawFaultMarks(g, X, pad, H, upTo) {
+// The faults on the time axis: a dashed line each, labelled in a band above the plot
+// (`pad.t` pixels high, FAULT_LINES lines). Faults of one action at one time share a
+// label ("kill 5, 17, 40"); a label that would overlap one before it goes a line lower,
+// and one that would run off the right edge ends at its line instead.
+const FAULT_LINES = 3;
+function drawFaultMarks(g, X, pad, W, H, upTo) {
   g.font = '10px system-ui';
-  // Labels that would overlap go one line lower (up to four lines, then they overlap).
-  const ends = [-Infinity, -Infinity, -Infinity, -Infinity];
+  const groups = [];
   for (const f of S.faults) {
     if (upTo !== undefined && f.at_h > upTo) continue;
+    const last = groups[groups.length - 1];
+    if (last && last.action === f.action && Math.abs(last.at_h - f.at_h) < 1e-9) last.sats.push(f.sat);
+    else groups.push({ action: f.action, at_h: f.at_h, sats: [f.sat] });
+  }
+  const ends = new Array(FAULT_LINES).fill(-Infinity);
+  for (const f of groups) {
     const x = X(f.at_h);
     g.strokeStyle = f.action === 'kill' ? COLORS.killed : f.action === 'stop' ? COLORS.stopped
       : f.action.startsWith('delay') ? COLORS.delayed : '#7fd18b';
-    g.setLineDash([3, 3]); g.beginPath(); g.moveTo(x, pad.t); g.lineTo(x, H - pad.b); g.stroke(); g.setLineDash([]);
+    g.setLineDash([3, 3]); g.beginPath(); g.moveTo(x, 2); g.lineTo(x, H - pad.b); g.stroke(); g.setLineDash([]);
     g.fillStyle = g.strokeStyle;
-    const label = `${f.action} ${f.sat}`;
-    let line = ends.findIndex((e) => x + 2 > e + 4);
-    if (line < 0) line = ends.indexOf(Math.min(...ends));
-    ends[line] = x + 2 + g.measureText(label).width;
-    g.fillText(label, x + 2, pad.t + 10 + 11 * line);
+    const label = `${f.action.replace('_', ' ')} ${f.sats.join(', ')}`;
+    const w = g.measureText(label).width;
+    const lx = x + 2 + w > W - 2 ? x - 2 - w : x + 2;
+    let k = ends.findIndex((e) => lx > e + 6);
+    if (k < 0) k = ends.indexOf(Math.min(...ends));
+    ends[k] = Math.max(ends[k], lx + w);
+    g.fillText(label, lx, 11 + 11 * k);
   }
 }
 
@@ -211,7 +236,7 @@ function cursorT() {
 
 function drawErrors() {
   const cv = $('errors'), g = cv.getContext('2d'), W = cv.width, H = cv.height;
-  const pad = { l: 52, r: 44, t: 10, b: 22 };
+  const pad = { l: 52, r: 44, t: 8 + 11 * FAULT_LINES, b: 22 };
   axes(g, W, H, pad);
   const [t0, t1] = tRange();
   const X = (t) => pad.l + (t - t0) / (t1 - t0) * (W - pad.l - pad.r);
@@ -229,7 +254,7 @@ function drawErrors() {
   for (let t = 0; t <= t1; t += ticks) g.fillText(`${t} h`, X(t) - 6, H - 6);
   const ct = cursorT();
   const rows = ct === undefined ? S.rows : S.rows.filter((r) => r.t_h <= ct + 1e-9);
-  drawFaultMarks(g, X, pad, H, ct);
+  drawFaultMarks(g, X, pad, W, H, ct);
   line(g, rows, X, Y, 'median_m', '#ffffff');
   line(g, rows, X, Y, 'p90_m', '#c9a0ff', [5, 3]);
   line(g, rows, X, Y, 'live_median_m', COLORS.live, [2, 2]);

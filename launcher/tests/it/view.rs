@@ -602,9 +602,9 @@ fn pause_pace_and_short_delays_by_hand_leave_the_trajectories_alone() {
 }
 
 /// The pictures of docs/view.md and the README: the live page of the faults scenario
-/// (processes mode) at 12.5 h with a satellite stopped by hand and one selected, and
-/// its replay. `SKYWRITER_VIEW_SHOTS=docs/img cargo test -p launcher --test view
-/// docs_screenshots -- --ignored`.
+/// (processes mode) at 19.3 h, the inscription forming, with a satellite stopped by
+/// hand and one selected, and its replay at 32 h. `SKYWRITER_VIEW_SHOTS=docs/img cargo
+/// test -p launcher --test it docs_screenshots -- --ignored`.
 #[test]
 #[ignore]
 fn docs_screenshots() {
@@ -641,19 +641,22 @@ fn docs_screenshots() {
         let mut b = Browser::launch("shots", 1400, 1000).await;
         b.goto(&url).await;
         b.wait_for(
-            "skyw.frame && skyw.frame.step >= 700",
+            "skyw.frame && skyw.frame.step >= 1110",
             Duration::from_secs(300),
         )
         .await;
         click_satellite(&mut b, 44).await;
         b.click_on("#satactions button[data-op=stop]").await;
-        b.wait_for("skyw.frame.step >= 750", Duration::from_secs(60))
+        b.wait_for("skyw.frame.step >= 1160", Duration::from_secs(60))
             .await;
         assert_eq!(post(&mut b, &tok, r#"{"op":"pause"}"#).await, 200);
         tokio::time::sleep(Duration::from_millis(800)).await;
         click_satellite(&mut b, 31).await;
         b.eval("window.scrollTo(0, 0)").await;
         tokio::time::sleep(Duration::from_millis(300)).await;
+        // No menu shows blank: the pace menu holds the run's pace (40, not one of its
+        // entries).
+        assert_eq!(b.eval("document.getElementById('pace').value").await, "40");
         b.screenshot(&shots.join("view_live.png")).await;
         assert_eq!(post(&mut b, &tok, r#"{"op":"cont","sat":44}"#).await, 200);
         assert_eq!(post(&mut b, &tok, r#"{"op":"pace","pace":0}"#).await, 200);
@@ -681,6 +684,7 @@ fn docs_screenshots() {
             .await;
         b.wait_for("skyw.ri > 100 && skyw.frame.step > 1000", T).await;
         tokio::time::sleep(Duration::from_millis(500)).await;
+        assert_eq!(b.eval("document.getElementById('rspeed').value").await, "100");
         b.screenshot(&shots.join("view_replay.png")).await;
     });
     let _ = std::fs::remove_dir_all(&d);
