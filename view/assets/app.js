@@ -105,6 +105,11 @@ function drawSky() {
     const oy = L.reduce((a, p) => a + p.dy - p.y, 0) / L.length;
     for (const p of P) { p.x += ox; p.y += oy; }
   }
+  // What was drawn, for the tests: the live satellites counted, and the mean of their
+  // (position − pixel) in metres (0 when the shift is right, or when all are live).
+  view.live = L.length;
+  view.offset = L.length ? Math.hypot(L.reduce((a, p) => a + p.x - p.dx, 0) / L.length,
+    L.reduce((a, p) => a + p.y - p.dy, 0) / L.length) : 0;
   let xs = P.map((p) => p.dx), ys = P.map((p) => p.dy);
   if ($('fitall').checked) { xs = xs.concat(P.map((p) => p.x)); ys = ys.concat(P.map((p) => p.y)); }
   const span = Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys),
@@ -140,6 +145,9 @@ function drawSky() {
   g.fillStyle = '#8a96b3';
   g.fillText(`${up ? 'upright (turned back by the phase ' + (f.phase % (2 * Math.PI)).toFixed(2) + ' rad)' : 'as seen now'}${shifted ? ` · centred on the ${L.length} live` : ''} · step ${f.step}`, 16, 18);
 }
+
+// The live satellites drawn and the mean of their (position − pixel), m.
+S.drawnLive = () => ({ live: view.live, offset_m: view.offset });
 
 // Where satellite k is drawn, in page coordinates (tests click there).
 S.satXY = function (k) {

@@ -193,6 +193,16 @@ async fn kill_three(b: &mut Browser, url: &str) {
     )
     .await;
     b.wait_for("skyw.satXY(3).state === 'killed'", T).await;
+    // The live satellites (at most the five others) are drawn about their own centroid
+    // set on their pixels': their mean position − pixel is nil (without the shift it is
+    // the killed one's error over five, hundreds of metres this early).
+    let d = b
+        .wait_for(
+            "skyw.drawnLive().live >= 1 && skyw.drawnLive().live <= 5 && skyw.drawnLive()",
+            T,
+        )
+        .await;
+    assert!(d["offset_m"].as_f64().unwrap() < 1e-6, "{d}");
     // Paused: no step went by.
     assert_eq!(b.eval("skyw.frame.step").await, step);
     let errors = b.errors();
