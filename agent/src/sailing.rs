@@ -83,6 +83,10 @@ pub struct Diagnostics {
     /// Phased scheme: building (flying the arc law) at this step, and the drag price.
     pub lifting: bool,
     pub price: f64,
+    /// Phased scheme, building: the arc law's own drag and θ at this step (before the
+    /// margin and the in-plane trim), per unit k and rad.
+    pub law_drag: f64,
+    pub law_theta: f64,
 }
 
 /// θ with |p(θ)| = d (per unit k), by bisection (|p| rises monotonically on [0, π/2]).
@@ -297,6 +301,7 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
     };
     let ly = if k > 0.0 { ay_want / k } else { 0.0 };
 
+    let (mut law_drag, mut law_theta) = (0.0, 0.0);
     let (att, swarm_drag, drag, in_arc, lifting, price) = match cfg.scheme {
         Scheme::Reactive => {
             // Swarm drag level.
@@ -389,6 +394,7 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
                 let pr = price - cfg.trim_weight * sb * beta_drag - cfg.drift_weight * drift;
                 let a = wy.hypot(wz);
                 let ch = table.best(a, pr);
+                (law_drag, law_theta) = (ch.drag, ch.theta);
                 // The swarm's margin on top of the arcs, and the in-plane LQR's trim around
                 // it (two-sided wherever the margin leaves room, also between the arcs).
                 // Between the arcs, near the bottom of the in-plane error ellipse (C3/b =
@@ -402,8 +408,14 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
                 } else {
                     0.0
                 };
-                let trim =
-                    cfg.margin_drag + pulse + dd_raw.clamp(-cfg.lifter_trim, cfg.lifter_trim);
+                // Inside an arc, less drag means a smaller θ (θ* lies below maximum lift)
+                // and so less lift: `arc_trim_down` limits that side of the trim there.
+                let down = if ch.drag > 0.0 {
+                    cfg.lifter_trim * cfg.arc_trim_down.clamp(0.0, 1.0)
+                } else {
+                    cfg.lifter_trim
+                };
+                let trim = cfg.margin_drag + pulse + dd_raw.clamp(-down, cfg.lifter_trim);
                 let drag = (ch.drag + trim).clamp(0.0, ctrl.sail.p_max);
                 let theta = if trim == 0.0 {
                     ch.theta
@@ -440,6 +452,8 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
         spent_km,
         lifting,
         price,
+        law_drag,
+        law_theta,
     };
     cmd
 }

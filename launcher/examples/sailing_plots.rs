@@ -240,20 +240,75 @@ fn front(out: &std::path::Path) {
             sets,
         });
     }
+    // 350 km with the first floor settings (lift hysteresis at 100 m, the LQR's ±0.35,
+    // the fixed hold cap): the price sweep.
+    let first350 = [
+        "control.sailing.lift_tol_m=100",
+        "control.sailing.max_differential=0.35",
+        "control.sailing.hold_full_m=0",
+    ];
     for price in ["0.06", "0.08", "0.10", "0.11", "0.12", "0.13"] {
+        let mut sets = w(&first350);
+        sets.extend(w(&[
+            "launch.plan=uniform",
+            &format!("control.sailing.price={price}"),
+        ]));
         rows.push(FrontRow {
             group: "350 km phased, uniform",
             scenario: f350,
-            sets: w(&[
-                "launch.plan=uniform",
-                &format!("control.sailing.price={price}"),
-            ]),
+            sets,
         });
+        let mut sets = w(&first350);
+        sets.push(format!("control.sailing.price={price}"));
         rows.push(FrontRow {
-            group: "350 km phased, seeded (ipm-350km-floor)",
+            group: "350 km phased, seeded",
             scenario: f350,
-            sets: w(&[&format!("control.sailing.price={price}")]),
+            sets,
         });
+    }
+    // ipm-350km-floor as shipped (lift stop at 350 m, LQR ±0.15, adaptive hold), both
+    // launches, prices and margin 0.
+    for (launch, g) in [
+        (
+            "launch.plan=uniform",
+            "350 km phased + lift stop + adaptive hold, uniform",
+        ),
+        (
+            "launch.plan=seeded",
+            "350 km phased + lift stop + adaptive hold, seeded (ipm-350km-floor)",
+        ),
+    ] {
+        for extra in [
+            "control.sailing.price=0.10",
+            "control.sailing.price=0.12",
+            "control.sailing.price=0.13",
+            "control.sailing.margin_drag=0",
+        ] {
+            rows.push(FrontRow {
+                group: g,
+                scenario: f350,
+                sets: w(&[launch, extra]),
+            });
+        }
+    }
+    // Inside the arcs the builders' trim only adds drag (`arc_trim_down = 0`).
+    for (launch, g) in [
+        (
+            "launch.plan=uniform",
+            "350 km phased + arcs trim only up, uniform",
+        ),
+        (
+            "launch.plan=seeded",
+            "350 km phased + arcs trim only up, seeded",
+        ),
+    ] {
+        for price in ["control.sailing.price=0.13", "control.sailing.price=0.14"] {
+            rows.push(FrontRow {
+                group: g,
+                scenario: f350,
+                sets: w(&[launch, "control.sailing.arc_trim_down=0", price]),
+            });
+        }
     }
     rows.push(FrontRow {
         group: "300 km reactive (ipm-300km-best)",
@@ -266,12 +321,13 @@ fn front(out: &std::path::Path) {
     let first = [
         "control.sailing.lift_tol_m=100",
         "control.sailing.max_differential=0.35",
+        "control.sailing.hold_full_m=0",
     ];
     for price in ["0.10", "0.12", "0.13", "0.14", "0.145"] {
         let mut sets = w(&first);
         sets.push(format!("control.sailing.price={price}"));
         rows.push(FrontRow {
-            group: "300 km phased, seeded (ipm-300km-floor)",
+            group: "300 km phased, seeded",
             scenario: f300,
             sets,
         });
@@ -285,21 +341,40 @@ fn front(out: &std::path::Path) {
         let mut sets = w(&first);
         sets.extend(w(&["control.sailing.price=0.13", set]));
         rows.push(FrontRow {
-            group: "300 km phased, seeded (ipm-300km-floor)",
+            group: "300 km phased, seeded",
             scenario: f300,
             sets,
         });
     }
-    // The scenario as shipped (price 0.14, lift hysteresis at 350 m, LQR ±0.15), and its
-    // neighbours.
+    // Price 0.14, lift hysteresis at 350 m, LQR ±0.15, the fixed hold cap (the scenario
+    // of the last session), and its neighbours.
+    for set in [
+        None,
+        Some("control.sailing.lift_tol_m=300"),
+        Some("control.sailing.max_differential=0.2"),
+        Some("control.sailing.price=0.13"),
+    ] {
+        let mut sets = w(&["control.sailing.hold_full_m=0"]);
+        sets.extend(set.map(String::from));
+        rows.push(FrontRow {
+            group: "300 km phased, seeded",
+            scenario: f300,
+            sets,
+        });
+    }
+    // The scenario as shipped (the same with the adaptive hold), and its neighbours.
     for sets in [
         w(&[]),
-        w(&["control.sailing.lift_tol_m=300"]),
-        w(&["control.sailing.max_differential=0.2"]),
+        w(&["control.sailing.hold_full_m=200"]),
+        w(&["control.sailing.hold_full_m=500"]),
+        w(&["control.sailing.hold_min_mps2=1e-5"]),
         w(&["control.sailing.price=0.13"]),
+        w(&["control.sailing.arc_trim_down=0"]),
+        w(&["atmosphere.f107=130", "atmosphere.f81=130"]),
+        w(&["atmosphere.f107=170", "atmosphere.f81=170"]),
     ] {
         rows.push(FrontRow {
-            group: "300 km phased, seeded (ipm-300km-floor)",
+            group: "300 km phased + adaptive hold, seeded (ipm-300km-floor)",
             scenario: f300,
             sets,
         });
@@ -330,7 +405,7 @@ fn front(out: &std::path::Path) {
                 r.group,
                 r.scenario,
                 r.sets.iter().map(|x| format!(" --set {x}")).collect::<String>(),
-                image_h.map(|v| format!("{v:.1}")).unwrap_or("—".into()),
+                image_h.map(|v| format!("{v:.2}")).unwrap_or("—".into()),
                 lost,
                 f(&s["final_in_place_frac"]).unwrap_or(0.0),
                 f(&s["dv_drag_mps"]["mean"]).unwrap_or(0.0),
@@ -476,6 +551,8 @@ fn draw_front<DB: DrawingBackend>(
         .label(label)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(1)));
     }
+    // In the order the groups first appear; the new settings' 300 km group takes the
+    // 300 km target's green, the shipped 350 km one black.
     let colors = [
         RGBColor(120, 120, 120),
         RGBColor(31, 119, 180),
@@ -483,8 +560,12 @@ fn draw_front<DB: DrawingBackend>(
         RGBColor(214, 39, 40),
         RGBColor(255, 127, 14),
         RGBColor(148, 103, 189),
-        RGBColor(44, 160, 44),
+        RGBColor(0, 0, 0),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 75, 130),
         RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(44, 160, 44),
     ];
     let mut groups: Vec<&str> = Vec::new();
     for p in points {
@@ -527,7 +608,7 @@ fn draw_front<DB: DrawingBackend>(
         .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.9))
         .border_style(RGBColor(180, 180, 180))
-        .label_font((plots::FONT, 13))
+        .label_font((plots::FONT, 11))
         .draw()
         .map_err(er)?;
     Ok(())

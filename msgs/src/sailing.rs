@@ -33,6 +33,11 @@ pub struct SailingConfig {
     /// building satellite's arc drag (0: building satellites leave the in-plane motion
     /// to the others until they have built).
     pub lifter_trim: f64,
+    /// Phased: inside a lift arc the builder's trim may take away at most this fraction
+    /// of `lifter_trim` (1: symmetric; 0: inside the arcs the trim only adds drag, which
+    /// moves θ towards maximum lift and never costs lift; less drag waits for the coast
+    /// between the arcs, where there is none to take).
+    pub arc_trim_down: f64,
     /// Phased: weight of the in-plane ellipse error in a building satellite's
     /// pointwise price (drag is cheaper where it shrinks the ellipse error, dearer
     /// where it grows it: the trim falls in the arc where it helps).
@@ -122,6 +127,7 @@ impl Default for SailingConfig {
             scheme: Scheme::Reactive,
             price: 0.12,
             lifter_trim: 0.0,
+            arc_trim_down: 1.0,
             trim_weight: 0.0,
             radial_weight: 0.0,
             trim_full_m: 500.0,

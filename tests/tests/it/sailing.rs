@@ -713,6 +713,96 @@ fn phased_attitudes_make_under_eq6_the_forces_they_plan() {
     }
 }
 
+/// For every building satellite's step inside a lift arc of a 3 h run of SIX with the
+/// phased law and `arc_trim_down`: (steps in arcs, steps whose drag is below the law's
+/// plus the margin, steps at or below maximum lift whose lift |g(θ)| is below the law's).
+fn arc_trims(arc_trim_down: &str) -> (usize, usize, usize) {
+    let down = format!("control.sailing.arc_trim_down={arc_trim_down}");
+    let sets: Vec<&str> = PHASED
+        .iter()
+        .copied()
+        .chain(["sim.duration_h=3", down.as_str()])
+        .collect();
+    let s = scenario(SIX, &sets);
+    let c = aero::AeroCoeffs {
+        epsilon: 0.1,
+        eta: 0.1,
+    };
+    // θ of maximum lift, brute force (51.97° for ε = η = 0.1).
+    let max_lift = (0..=20000)
+        .map(|i| i as f64 / 20000.0 * std::f64::consts::FRAC_PI_2)
+        .max_by(|a, b| aero::g(*a, &c).abs().total_cmp(&aero::g(*b, &c).abs()))
+        .unwrap();
+    assert!(
+        (max_lift.to_degrees() - 51.97).abs() < 0.05,
+        "{}",
+        max_lift.to_degrees()
+    );
+    let margin = s.control.sailing.margin_drag;
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let mut agents: Vec<Controller> = (0..sim.satellites())
+        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
+        .collect();
+    let (mut arcs, mut less_drag, mut less_lift) = (0, 0, 0);
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        for (a, cmd) in agents.iter().zip(&cmds) {
+            let (Some(cmd), d) = (cmd, a.sailing.last) else {
+                continue;
+            };
+            if !(d.lifting && d.in_arc) || cmd.k <= 0.0 {
+                continue;
+            }
+            arcs += 1;
+            // The drag flown, from the commanded attitude through the reachable set.
+            let flown = aero::p(cmd.attitude.theta, &c).abs();
+            less_drag += usize::from(flown < d.law_drag + margin - 1e-9);
+            if cmd.attitude.theta <= max_lift {
+                let lift = aero::g(cmd.attitude.theta, &c).abs();
+                less_lift += usize::from(lift < aero::g(d.law_theta, &c).abs() - 1e-12);
+            }
+        }
+        for a in agents.iter_mut() {
+            for c in cmds.iter().flatten() {
+                a.heard(c.sat, c.step);
+            }
+        }
+        sim.step_with(&cmds);
+    }
+    sim.finish();
+    (arcs, less_drag, less_lift)
+}
+
+#[test]
+fn phased_arc_trim_down_zero_never_takes_lift_inside_the_arcs() {
+    // Inside an arc θ* lies between best l/d (32°) and maximum lift (52°), where lift
+    // |g(θ)| rises with θ: a trim that takes drag away there lowers θ and the lift with
+    // it. With arc_trim_down = 0 the trim inside the arcs only adds drag: the drag flown
+    // is never below the law's plus the margin, and at or below maximum lift the lift is
+    // never below the law's. With the symmetric trim (1, the default) it is, at many
+    // steps: what the key removes.
+    let (arcs, less_drag, less_lift) = arc_trims("0");
+    assert!(arcs > 100, "{arcs} steps in arcs");
+    assert_eq!(
+        less_drag, 0,
+        "{less_drag} of {arcs} arc steps below the law's drag"
+    );
+    assert_eq!(
+        less_lift, 0,
+        "{less_lift} of {arcs} arc steps below the law's lift"
+    );
+    let (arcs1, less_drag1, less_lift1) = arc_trims("1");
+    assert!(
+        less_drag1 > arcs1 / 20 && less_lift1 > arcs1 / 20,
+        "symmetric trim: {less_drag1} / {less_lift1} of {arcs1} arc steps below the law's drag / lift"
+    );
+}
+
 /// One run of SIX plus a satellite at the image centre (no amplitude to build: it flies
 /// the swarm level from the start) with the phased law and `extra` settings: each
 /// satellite's drag Δv recorded by the world over the 3rd orbit, and the law's
