@@ -1,14 +1,15 @@
 //! The agent process of the processes mode (binary `skywriter-agent`): one
 //! [`Controller`] answering the world's estimates over iceoryx2 (see [`msgs::ipc`]).
 //!
-//! The agent blocks in a WaitSet on the estimates listener (no busy polling: an idle
-//! agent sits in `epoll_wait`), drains the estimates subscriber after every wake-up and
-//! before every wait, answers each new step that carries an estimate for it, and
-//! exits when its row of a sample says the run is over for its satellite
-//! ([`ipc::kind::END`]) or that its satellite has left the swarm ([`ipc::kind::LEFT`]),
-//! on a terminating signal, or — checked on every idle timeout
-//! of [`AGENT_IDLE_CHECK`] — when the world process is gone. The end event only wakes
-//! it: any process can notify an event, only the world publishes samples.
+//! The agent sleeps on the run's wake-up word ([`msgs::wake`]: one `FUTEX_WAIT`, no
+//! busy polling; an idle agent uses no CPU), drains the estimates subscriber after every
+//! wake-up and before every wait, answers each new step that carries an estimate for
+//! it, and exits when its row of a sample says the run is over for its satellite
+//! ([`ipc::kind::END`]) or that its satellite has left the swarm
+//! ([`ipc::kind::LEFT`]), on a terminating signal, or — checked on every idle timeout
+//! of [`AGENT_IDLE_CHECK`] — when the world process is gone. Any process of the run's
+//! user can bump the wake-up word or notify an event; that only wakes the agent, only
+//! the world publishes samples.
 //!
 //! Every sample and heartbeat is checked first ([`crate::checks`]): estimates only from
 //! the world's publisher (pinned by `--world-pid`), with this protocol's version and
@@ -35,10 +36,10 @@
 use crate::checks::{worth_logging, EstReject, HeartbeatReject, Inbox, Row};
 use crate::Controller;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::{WaitSetGuard, WaitSetRunResult};
 use iceoryx2_bb_posix::signal::{NonFatalFetchableSignal, SignalHandler};
-use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_END, EV_HELLO};
+use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_HELLO};
 use msgs::wait::Wait;
+use msgs::wake::{Wake, Woke};
 use msgs::Scenario;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -159,24 +160,20 @@ fn world_alive(est: &ipc::EstimatesService, cfg: &Config, pid: Option<u32>) -> O
 pub(crate) enum Woken {
     /// A sample may be there (spin found one, a wake-up): drain and wait again.
     Continue,
-    /// A signal interrupted the wait (with `SignalHandlingMode::Disabled`; e.g. the
-    /// SIGCONT after a SIGSTOP, or a SIGTERM): check it, drain and wait again.
+    /// A signal interrupted the wait (e.g. the SIGCONT after a SIGSTOP, or a
+    /// SIGTERM): check it, drain and wait again.
     Interrupted,
-    /// The world's end event.
-    End,
-    /// SIGTERM or SIGINT.
-    Terminated,
     /// [`AGENT_IDLE_CHECK`] passed without a wake-up: time to check on the world.
     Idle,
 }
 
 /// Waits for the world: `sim.wait`'s spin on the estimates subscriber first
-/// ([`Wait::spin_until`]), then the WaitSet on the estimates listener for at most
-/// [`AGENT_IDLE_CHECK`] (no busy polling). Shared by the real and the no-op agent.
+/// ([`Wait::spin_until`]), then the run's wake-up word ([`msgs::wake`]) while it still
+/// holds `seen` (read before the last drain) for at most [`AGENT_IDLE_CHECK`] (no busy
+/// polling: the agent sleeps in `FUTEX_WAIT`). Shared by the real and the no-op agent.
 pub(crate) fn wait_for_world(
-    ws: &WaitSet<ipc::Ipc>,
-    guard: &WaitSetGuard<'_, '_, ipc::Ipc>,
-    listener: &ipc::IpcListener,
+    wake: &Wake,
+    seen: u32,
     sub: &ipc::EstimatesSubscriber,
     wait: &Wait,
 ) -> Result<Woken, String> {
@@ -186,30 +183,10 @@ pub(crate) fn wait_for_world(
     })? {
         return Ok(Woken::Continue);
     }
-    let mut woke = false;
-    let mut end = false;
-    let r = ws
-        .wait_and_process_once_with_timeout(
-            |id| {
-                if id.has_event_from(guard) {
-                    woke = true;
-                    let _ = listener.try_wait(|ev| {
-                        if ev.id.as_value() == EV_END {
-                            end = true;
-                        }
-                    });
-                }
-                CallbackProgression::Continue
-            },
-            AGENT_IDLE_CHECK,
-        )
-        .map_err(|e| format!("wait: {e:?}"))?;
-    Ok(match r {
-        WaitSetRunResult::TerminationRequest => Woken::Terminated,
-        WaitSetRunResult::Interrupt => Woken::Interrupted,
-        _ if end => Woken::End,
-        _ if woke => Woken::Continue,
-        _ => Woken::Idle,
+    Ok(match wake.wait_step(seen, AGENT_IDLE_CHECK) {
+        Woke::Woken => Woken::Continue,
+        Woke::Interrupted => Woken::Interrupted,
+        Woke::TimedOut => Woken::Idle,
     })
 }
 
@@ -299,7 +276,7 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let name = ipc::agent_name(sat);
     let node = ipc::node_with(&name, &cfg, SignalHandlingMode::Disabled)?;
     let est = ipc::estimates_service(&node, &run, n)?;
-    let est_ev = ipc::event_service(&node, &run, "estimates", n)?;
+    let wake = Wake::open(&run)?;
     let cmd = ipc::commands_service(&node, &run, n)?;
     let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
     // The peers' command streams: heartbeats (`control.peer_timeout_s`), checked
@@ -317,7 +294,6 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     } else {
         (None, None, None)
     };
-    let listener = ipc::listener(&est_ev, &name)?;
     let sub = ipc::estimates_subscriber(&est, &name)?;
     let publ = ipc::commands_publisher(&cmd, &name)?;
     let notifier = ipc::notifier(&cmd_ev, &name)?;
@@ -334,13 +310,6 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     notifier
         .notify_with_custom_event_id(EventId::new(EV_HELLO))
         .map_err(|e| format!("hello: {e:?}"))?;
-    let ws = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Ipc>()
-        .map_err(|e| format!("waitset: {e:?}"))?;
-    let guard = ws
-        .attach_notification(&listener)
-        .map_err(|e| format!("waitset attach: {e:?}"))?;
 
     // The same strategy as the world's (same scenario, same machine).
     let (wait, _) = Wait::resolve(s.sim.wait, s.sim.spin_us, n, msgs::wait::cores());
@@ -350,6 +319,9 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
         if let Some(sig) = caught_signal() {
             return Ok(AgentEnd::Signal(sig));
         }
+        // The wake-up word before the drain: a sample sent after this read changes it,
+        // and the wait below then returns at once.
+        let seen = wake.step_seq();
         // Drain before blocking: a sample may have arrived with its wake-up consumed.
         while let Some(smp) = sub
             .receive()
@@ -447,14 +419,17 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
                 publ.send_copy(m)
                     .map_err(|e| format!("step {}: send command: {e:?}", h.step))?;
             }
+            // Wake the world when this completes its step; the iceoryx2 event too,
+            // for outside listeners (the world does not wait on it during a step, so
+            // its coalesced wake-ups cost a few atomic operations).
+            wake.command_sent();
             notifier
                 .notify()
                 .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
         }
-        match wait_for_world(&ws, &guard, &listener, &sub, &wait)? {
-            // The end event is only a wake-up: the end itself comes in a sample.
-            Woken::Continue | Woken::Interrupted | Woken::End => continue,
-            Woken::Terminated => return Ok(AgentEnd::Signal(libc::SIGTERM)),
+        match wait_for_world(&wake, seen, &sub, &wait)? {
+            // A SIGTERM is seen at the top of the loop (caught_signal).
+            Woken::Continue | Woken::Interrupted => continue,
             Woken::Idle => {}
         }
         match world_alive(&est, &cfg, a.world_pid) {

@@ -1,5 +1,6 @@
 //! `skywriter-agent --noop` (`skywriter bench latency`): the agent loop of
-//! [`crate::client`] — same services, ports, WaitSet wait (no busy polling) and
+//! [`crate::client`] — same services, ports, wake-up wait ([`msgs::wake`], no busy
+//! polling) and
 //! drain-before-wait — with the controller replaced by nothing: every new estimates
 //! sample is answered at once with a [`CommandMsg`] carrying the time stamps. With a
 //! spinning [`Wait`] it polls the subscriber before each blocking wait, as the real
@@ -10,9 +11,10 @@ use crate::client::Woken;
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, CommandMsg, RunId, EV_HELLO};
 use msgs::wait::Wait;
+use msgs::wake::Wake;
 
-/// Runs agent `sat` of `n` until the world's end event, a termination request, or the
-/// world process `world_pid` is gone.
+/// Runs agent `sat` of `n` until the world's last sample ([`ipc::NOOP_END_STEP`]), a termination
+/// request, or the world process `world_pid` is gone.
 pub fn run(
     run_id: &str,
     sat: usize,
@@ -25,27 +27,22 @@ pub fn run(
     let cfg = ipc::config(&run, n)?;
     let name = ipc::agent_name(sat);
     let node = ipc::node(&name, &cfg)?;
+    // Installs iceoryx2's signal handler: a SIGTERM then interrupts the wait below.
+    let _ = node.wait(std::time::Duration::ZERO);
     let est = ipc::estimates_service(&node, &run, n)?;
-    let est_ev = ipc::event_service(&node, &run, "estimates", n)?;
+    let wake = Wake::open(&run)?;
     let cmd = ipc::commands_service(&node, &run, n)?;
     let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
-    let listener = ipc::listener(&est_ev, &name)?;
     let sub = ipc::estimates_subscriber(&est, &name)?;
     let publ = ipc::commands_publisher(&cmd, &name)?;
     let notifier = ipc::notifier(&cmd_ev, &name)?;
     notifier
         .notify_with_custom_event_id(EventId::new(EV_HELLO))
         .map_err(|e| format!("hello: {e:?}"))?;
-    let ws = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-        .create::<ipc::Ipc>()
-        .map_err(|e| format!("waitset: {e:?}"))?;
-    let guard = ws
-        .attach_notification(&listener)
-        .map_err(|e| format!("waitset attach: {e:?}"))?;
     let mut last_step: Option<u64> = None;
     let mut last_notify_ns = 0u64;
     loop {
+        let seen = wake.step_seq();
         while let Some(smp) = sub
             .receive()
             .map_err(|e| format!("receive estimate: {e:?}"))?
@@ -55,6 +52,9 @@ pub fn run(
             // Touch the payload as a reader would (its first entry).
             std::hint::black_box(smp.payload().first().map(|e| e.kind));
             drop(smp);
+            if h.step == ipc::NOOP_END_STEP {
+                return Ok(());
+            }
             if last_step.is_some_and(|l| h.step <= l) {
                 continue;
             }
@@ -71,14 +71,23 @@ pub fn run(
             publ.send_copy(m)
                 .map_err(|e| format!("step {}: send command: {e:?}", h.step))?;
             let t = ipc::monotonic_ns();
+            wake.command_sent();
             notifier
                 .notify()
                 .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
             last_notify_ns = ipc::monotonic_ns().saturating_sub(t);
         }
-        match crate::client::wait_for_world(&ws, &guard, &listener, &sub, &wait)? {
-            Woken::Continue | Woken::Interrupted => continue,
-            Woken::Terminated | Woken::End => return Ok(()),
+        match crate::client::wait_for_world(&wake, seen, &sub, &wait)? {
+            Woken::Continue => continue,
+            Woken::Interrupted => {
+                if matches!(
+                    node.wait(std::time::Duration::ZERO),
+                    Err(iceoryx2::node::NodeWaitFailure::TerminationRequest)
+                ) {
+                    return Ok(());
+                }
+                continue;
+            }
             Woken::Idle => {}
         }
         if world_pid.is_some_and(|pid| !ipc::pid_alive(pid)) {

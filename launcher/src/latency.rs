@@ -14,6 +14,12 @@
 //!   subscriber processes → N replies, every side blocking on an event listener — the
 //!   least that N agents in lockstep can cost.
 //!
+//! * **futex**: for every N of the protocol runs, one waker (this process) and N
+//!   `bench-peer futex` waiter processes on one shared-memory futex word — the run's
+//!   wake-up segment ([`msgs::wake`]) with no data and no iceoryx2: one `FUTEX_WAKE`
+//!   for all, the last waiter to count itself wakes the waker. The physical limit of
+//!   the lockstep's wake-ups; the protocol is given as a ratio to it.
+//!
 //! The protocol runs once per `--wait` strategy (`block`, `spin`, `auto`: the
 //! scenario's `sim.wait`, [`msgs::wait`]).
 //!
@@ -817,6 +823,133 @@ fn bare_fanout(n: usize, bytes: usize, a: &LatencyArgs) -> Result<Series, String
 }
 
 // ---------------------------------------------------------------------------
+// The futex baseline: the physical limit of the wake-up path
+
+/// `skywriter bench-peer futex`: waiter `index` of a futex baseline: sleeps on the
+/// run's step word ([`msgs::wake`]), and answers every step by counting itself in the
+/// arrivals word (the last one wakes the waker), until step `steps` + 1 (the end) or
+/// its parent is gone. No data, no iceoryx2: only the wake-ups.
+pub fn peer_futex(run_id: &str, index: usize, steps: u64) -> Result<(), String> {
+    let run = RunId::new(run_id)?;
+    let w = msgs::wake::Wake::open(&run)?;
+    let parent = unsafe { libc::getppid() } as u32;
+    let mut seen = w.step_seq();
+    let _ = index;
+    // Hello: counted like an answer.
+    w.command_sent();
+    let mut count = 0u64;
+    loop {
+        let r = w.wait_step(seen, ipc::AGENT_IDLE_CHECK);
+        let now = w.step_seq();
+        if now != seen {
+            seen = now;
+            count += 1;
+            if count > steps {
+                return Ok(());
+            }
+            w.command_sent();
+        } else if r == msgs::wake::Woke::TimedOut && !pid_alive(parent) {
+            return Ok(());
+        }
+    }
+}
+
+/// One waker (this process) and `n` waiter processes on one shared-memory futex word:
+/// per step one increment + one `FUTEX_WAKE` for all, each waiter counts itself in
+/// the arrivals word, the last one wakes the waker (`FUTEX_WAKE(1)`). The round trip
+/// is the waker's send → the last arrival seen, once per step: the least the
+/// lockstep's wake-ups can cost at N on this machine.
+fn futex_baseline(n: usize, a: &LatencyArgs) -> Result<Series, String> {
+    use msgs::wake::{reached, Wake};
+    let run = RunId::fresh();
+    let w = Wake::open(&run)?;
+    let mut kids = Children::new(Some(&run));
+    let exe = exe_skywriter()?;
+    let total = a.warmup + a.steps;
+    let a0 = w.arrivals();
+    w.expect(a0, n as u32);
+    for k in 0..n {
+        kids.spawn(
+            &format!("skywriter bench-peer futex --index {k}"),
+            Command::new(&exe)
+                .args(["bench-peer", "futex", "--run-id", run.as_str()])
+                .args(["--index", &k.to_string(), "--steps", &total.to_string()])
+                .stdout(Stdio::null()),
+        )?;
+    }
+    // Start-up: every waiter's hello.
+    let t0 = Instant::now();
+    let limit = Duration::from_secs_f64(30.0 + n as f64 / 5.0);
+    loop {
+        stopped()?;
+        kids.check()?;
+        let cur = w.arrivals();
+        if reached(cur, a0.wrapping_add(n as u32)) {
+            break;
+        }
+        if t0.elapsed() > limit {
+            return Err(format!(
+                "bench-peer futex: {} of {n} waiters started within {limit:?}",
+                cur.wrapping_sub(a0)
+            ));
+        }
+        w.wait_arrivals(cur, Duration::from_millis(50));
+    }
+    let mut lat = Latency::new();
+    let mut wake = Latency::new().round_trip;
+    let mut missed = 0u64;
+    let t_loop = Instant::now();
+    for step in 0..total {
+        stopped()?;
+        let record = step >= a.warmup;
+        let base = w.arrivals();
+        w.expect(base, n as u32);
+        let t_send = ipc::monotonic_ns();
+        w.publish_step();
+        let t_woke = ipc::monotonic_ns();
+        let t_deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let cur = w.arrivals();
+            if reached(cur, base.wrapping_add(n as u32)) {
+                if record {
+                    lat.round_trip
+                        .saturating_record(ipc::monotonic_ns().saturating_sub(t_send));
+                    wake.saturating_record(t_woke.saturating_sub(t_send));
+                }
+                break;
+            }
+            let now = Instant::now();
+            if now >= t_deadline {
+                missed += 1;
+                break;
+            }
+            w.wait_arrivals(cur, t_deadline - now);
+        }
+    }
+    let loop_s = t_loop.elapsed().as_secs_f64();
+    // The end: one more step, not answered.
+    w.publish_step();
+    kids.wait_all(Duration::from_secs(2));
+    kids.end();
+    drop(w);
+    remove_run_files(run.as_str());
+    let mut s = finish(
+        &lat,
+        format!("futex N={n}"),
+        "futex",
+        0,
+        json!({
+            "loop_s": loop_s, "steps_per_s": total as f64 / loop_s.max(1e-9),
+            "missed_steps": missed,
+            "futex_wake": Latency::percentiles_us(&wake),
+        }),
+    );
+    s.agents = n;
+    s.wait = "block";
+    Ok(s)
+}
+
+// ---------------------------------------------------------------------------
 // Unix-domain socket ping-pong
 
 fn put(buf: &mut [u8], h: &Stamp) {
@@ -1010,6 +1143,12 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
                 series.push(s);
             }
         }
+        // The futex baseline at every N of the protocol runs.
+        for &n in &a.agents {
+            let s = futex_baseline(n, a)?;
+            println!("{}", row(&s));
+            series.push(s);
+        }
         // Bare fan-out at the protocol's N > 1 and payloads.
         let mut done: Vec<(usize, usize)> = Vec::new();
         for spec in &a.payloads {
@@ -1101,6 +1240,34 @@ pub fn run(a: &LatencyArgs) -> Result<(), String> {
         ratios.push(json!({
             "payload_bytes": s.payload, "agents": s.agents, "wait": s.wait,
             "protocol_over_iox_fanout": both(Some(s), Some(fan)),
+        }));
+    }
+    // The protocol against the futex baseline at the same N: its per-agent round trip
+    // and its whole step (send → last command) over the baseline's whole step.
+    for s in series.iter().filter(|s| s.kind == "protocol") {
+        let Some(fx) = series
+            .iter()
+            .find(|x| x.kind == "futex" && x.agents == s.agents)
+        else {
+            continue;
+        };
+        let gather = |q: &str| pct(s, "step_gather", q);
+        let base = |q: &str| pct(fx, "round_trip", q);
+        let rt = |q: &str| Some(pct(s, "round_trip", q)? / base(q)?);
+        let st = |q: &str| Some(gather(q)? / base(q)?);
+        println!(
+            "ratio {} / futex N={} (p50, p99): round trip {} , {}; whole step {} , {}",
+            s.name,
+            s.agents,
+            f(rt("p50")),
+            f(rt("p99")),
+            f(st("p50")),
+            f(st("p99")),
+        );
+        ratios.push(json!({
+            "payload_bytes": s.payload, "agents": s.agents, "wait": s.wait,
+            "protocol_round_trip_over_futex": {"p50": rt("p50"), "p99": rt("p99")},
+            "protocol_step_over_futex": {"p50": st("p50"), "p99": st("p99")},
         }));
     }
     for s in series

@@ -218,6 +218,15 @@ enum PeerCmd {
         #[arg(long)]
         agents: usize,
     },
+    /// Futex-baseline waiter number `index` (the run's wake-up words, no data).
+    Futex {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        index: usize,
+        #[arg(long)]
+        steps: u64,
+    },
     /// Unix-domain socket pong.
     Uds {
         #[arg(long)]
@@ -336,6 +345,11 @@ fn main() -> ExitCode {
                 index,
                 agents,
             } => launcher::latency::peer_iox_fan(&run_id, index, agents),
+            PeerCmd::Futex {
+                run_id,
+                index,
+                steps,
+            } => launcher::latency::peer_futex(&run_id, index, steps),
             PeerCmd::Uds { path, payload } => launcher::latency::peer_uds(&path, payload),
         },
         Cmd::Run {

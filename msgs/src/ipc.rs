@@ -76,6 +76,9 @@ pub const EV_DATA: usize = 1;
 pub const EV_HELLO: usize = 2;
 /// Event id: the world has finished; agents and observers exit.
 pub const EV_END: usize = 3;
+/// The no-op world's (`skywriter bench latency`) last estimates sample carries this
+/// step: the no-op agents exit on it.
+pub const NOOP_END_STEP: u64 = u64::MAX;
 /// Largest event id used.
 pub const EV_MAX: usize = 7;
 /// How long an agent blocks before it checks whether the world is still alive.

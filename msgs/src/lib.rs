@@ -12,6 +12,7 @@ pub mod scenario;
 pub mod show;
 pub mod types;
 pub mod wait;
+pub mod wake;
 
 pub use scenario::Scenario;
 pub use types::{Command, Estimate, Peer};

@@ -3,9 +3,10 @@
 //! physics replaced by nothing, so that only the messaging is measured.
 //!
 //! Per step: loan one estimates sample of `payload` bytes (entries of [`RelState`],
-//! zero-filled), stamp CLOCK_MONOTONIC, send, notify [`EV_DATA`](ipc::EV_DATA); then
-//! gather one command per agent exactly as [`crate::server`] does (drain the
-//! subscriber, otherwise block on the commands listener until the deadline — never a
+//! zero-filled), stamp CLOCK_MONOTONIC, send, wake the agents ([`msgs::wake`]) and
+//! notify [`EV_DATA`](ipc::EV_DATA) for outside listeners; then gather one command per
+//! agent exactly as [`crate::server`] does (drain the subscriber, otherwise sleep on
+//! the arrivals word until the last agent wakes it or the deadline — never a
 //! busy poll; with [`NoopArgs::wait`] spinning, the same [`Wait::spin_until`] poll as
 //! the server's before each blocking wait). Steps below `warmup` are not recorded. At
 //! the end: [`EV_END`], `latency.json` and `latency.csv` ([`Latency`]) in `out`; the
@@ -17,6 +18,7 @@ use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use msgs::ipc::{self, RelState, RunId, StepHeader, EV_END};
 use msgs::wait::Wait;
+use msgs::wake::{Wake, Woke};
 use serde_json::json;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -75,6 +77,7 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
     let cmd = ipc::commands_service(&node, &run, n)?;
     let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
     let cmd_listener = ipc::listener(&cmd_ev, "world")?;
+    let wake = Wake::open(&run)?;
     let cmd_sub = ipc::commands_subscriber(&cmd)?;
     // As ipc::estimates_publisher, with `len` entries instead of N·N.
     let est_pub = est
@@ -143,6 +146,8 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
             }
         };
         let mut sample = sample.write_from_fn(|_| RelState::default());
+        let arrived = wake.arrivals();
+        wake.expect(arrived, n as u32);
         let t_send = ipc::monotonic_ns();
         *sample.user_header_mut() = StepHeader {
             step,
@@ -155,6 +160,7 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
             .send()
             .map_err(|e| format!("step {step}: send: {e:?}"))?;
         let t_sent = ipc::monotonic_ns();
+        wake.publish_step();
         est_notifier
             .notify()
             .map_err(|e| format!("step {step}: notify: {e:?}"))?;
@@ -166,6 +172,7 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
         let mut got = 0usize;
         let t_deadline = Instant::now() + deadline;
         loop {
+            let seen = wake.arrivals();
             while let Some(smp) = cmd_sub
                 .receive()
                 .map_err(|e| format!("step {step}: receive: {e:?}"))?
@@ -205,13 +212,26 @@ pub fn run(a: &NoopArgs) -> Result<(), String> {
             if ready {
                 continue;
             }
-            cmd_listener
-                .timed_wait(|_| {}, t_deadline - now)
-                .map(|_| ())
-                .or_else(wait_err)?;
+            wake.expect(seen, (n - got) as u32);
+            if wake.wait_arrivals(seen, t_deadline - now) == Woke::Interrupted && terminated(&node)
+            {
+                return Err(format!("terminated at step {step}"));
+            }
         }
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
+    // The last sample (step `NOOP_END_STEP`) ends the agents; the end event the listeners.
+    if let Ok(sample) = est_pub.loan_slice_uninit(len) {
+        let mut sample = sample.write_from_fn(|_| RelState::default());
+        *sample.user_header_mut() = StepHeader {
+            step: ipc::NOOP_END_STEP,
+            n: n as u32,
+            version: ipc::PROTOCOL_VERSION,
+            ..Default::default()
+        };
+        let _ = sample.send();
+        wake.publish_step();
+    }
     let _ = est_notifier.notify_with_custom_event_id(EventId::new(EV_END));
     let mut js = lat.to_json();
     if let serde_json::Value::Object(o) = &mut js {

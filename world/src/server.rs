@@ -3,10 +3,11 @@
 //! [`msgs::ipc`] for the services).
 //!
 //! Per step k: compute every agent's estimate, write them into one slice sample (row i
-//! for agent i), send it, notify [`EV_DATA`]; then gather commands — drain the
+//! for agent i), send it, wake every agent with one `FUTEX_WAKE` ([`msgs::wake`]; and
+//! notify `EV_DATA` for outside listeners); then gather commands — drain the
 //! subscriber, stop when every expected agent (it got an estimate and is alive) has
-//! answered, otherwise block on the commands listener until the wall-clock deadline
-//! `sim.deadline_ms`. Commands for other steps are ignored. On a miss the world runs
+//! answered, otherwise sleep on the arrivals word (the agent whose command completes
+//! the step wakes the world, once) until the wall-clock deadline `sim.deadline_ms`. Commands for other steps are ignored. On a miss the world runs
 //! iceoryx2's dead-node cleanup and drops dead agents from the expected set (one
 //! missed deadline per killed agent); an agent that answers again is expected again.
 //! Then it applies, records, publishes the truth and integrates. Step 0 waits until
@@ -28,6 +29,7 @@ use iceoryx2::prelude::*;
 use msgs::ipc::{self, CommandMsg, RunId, StepHeader, TruthState, EV_END};
 use msgs::scenario::{FaultEvent, FaultOp};
 use msgs::wait::Wait;
+use msgs::wake::{Wake, Woke};
 use msgs::{Command, Scenario};
 use serde_json::{json, Value};
 use std::io::Write;
@@ -268,8 +270,9 @@ fn connected_agents(cmd: &ipc::CommandsService, pins: &Pins) -> Vec<bool> {
     v
 }
 
-/// Agents with every port connected: estimates subscriber + listener, commands
-/// publisher + notifier (by port name).
+/// Agents with every port connected: estimates subscriber, commands publisher +
+/// notifier (by port name). (Agents wait on the run's wake-up word, `msgs::wake`,
+/// not on an estimates listener; a listener named `agent-k` is not needed.)
 pub fn fully_connected(
     est: &ipc::EstimatesService,
     est_ev: &ipc::EventService,
@@ -306,10 +309,7 @@ pub fn fully_connected_by(
         mark(d.subscriber_name.as_str(), &d.node_id, 1);
         CallbackProgression::Continue
     });
-    est_ev.dynamic_config().list_listeners(|d| {
-        mark(d.listener_name.as_str(), &d.node_id, 2);
-        CallbackProgression::Continue
-    });
+    let _ = est_ev;
     cmd.dynamic_config().list_publishers(|d| {
         mark(d.publisher_name.as_str(), &d.node_id, 4);
         CallbackProgression::Continue
@@ -318,7 +318,7 @@ pub fn fully_connected_by(
         mark(d.notifier_name.as_str(), &d.node_id, 8);
         CallbackProgression::Continue
     });
-    c.into_iter().map(|x| x == 15).collect()
+    c.into_iter().map(|x| x == 1 | 4 | 8).collect()
 }
 
 fn list(v: &[usize]) -> String {
@@ -470,6 +470,9 @@ fn serve(
     let truth = ipc::truth_service(&node, run, n)?;
     let truth_ev = ipc::event_service(&node, run, "truth", n)?;
     let pins_svc = ipc::pins_service(&node, run, n)?;
+    // The run's wake-up words (`msgs::wake`): the agents sleep on one, the world on the
+    // other.
+    let wake = Wake::open(run)?;
     // The listener first: an agent's hello sent after this is never lost.
     let cmd_listener = ipc::listener(&cmd_ev, "world")?;
     let cmd_sub = ipc::commands_subscriber(&cmd)?;
@@ -681,6 +684,10 @@ fn serve(
         }
         let ph0 = Instant::now();
         let estimates = sim.estimates();
+        let expected: Vec<bool> = (0..n).map(|k| estimates[k].is_some() && live[k]).collect();
+        let need = expected.iter().filter(|x| **x).count();
+        // Set before the send: the agent whose command completes the step wakes us.
+        wake.expect(wake.arrivals(), need as u32);
         // One sample: the index, then row i = agent i's estimate (only what it hears).
         let rows_out: Vec<ipc::RowOut> = estimates
             .iter()
@@ -729,17 +736,21 @@ fn serve(
         sample
             .send()
             .map_err(|e| format!("step {step}: sending estimates: {e:?}"))?;
+        // One FUTEX_WAKE for all agents; the iceoryx2 event for outside listeners
+        // (a relay, a tool): it costs one wake-up per such listener, none per agent.
+        wake.publish_step();
         est_notifier
             .notify()
-            .map_err(|e| format!("step {step}: notifying agents: {e:?}"))?;
+            .map_err(|e| format!("step {step}: notifying listeners: {e:?}"))?;
 
         let ph1 = Instant::now();
-        let expected: Vec<bool> = (0..n).map(|k| estimates[k].is_some() && live[k]).collect();
-        let need = expected.iter().filter(|x| **x).count();
         let mut cmds: Vec<Option<Command>> = vec![None; n];
         let mut got = 0usize;
         let t_deadline = Instant::now() + deadline;
         loop {
+            // The arrivals before the drain: a command sent after this read changes
+            // the word, and the wait below then returns at once.
+            let seen = wake.arrivals();
             while let Some(smp) = cmd_sub
                 .receive()
                 .map_err(|e| format!("step {step}: receiving commands: {e:?}"))?
@@ -852,8 +863,14 @@ fn serve(
                 continue;
             }
             let until = held.next().map_or(t_deadline, |h| h.min(t_deadline));
-            wait_commands(&node, &cmd_listener, until.saturating_duration_since(now))
-                .map_err(|e| format!("{e} at step {step} of {}", sim.n_steps))?;
+            // Woken once, by the command that completes the step (or earlier by one
+            // that does not count: then drain and wait on).
+            wake.expect(seen, (need - got) as u32);
+            if wake.wait_arrivals(seen, until.saturating_duration_since(now)) == Woke::Interrupted
+                && terminated(&node)
+            {
+                return Err(format!("{TERMINATED} at step {step} of {}", sim.n_steps));
+            }
         }
         // Held past the deadline: late.
         for k in held.drain() {
@@ -935,6 +952,7 @@ fn serve(
     // Tell the agents that the run is over, in a sample of the pinned publisher (the
     // end event, which any process can notify, only wakes them), then the observers.
     send_end(&est_pub, sim.step, sim.t(), n)?;
+    wake.publish_step();
     let _ = est_notifier.notify();
     let _ = est_notifier.notify_with_custom_event_id(EventId::new(EV_END));
     let _ = truth_notifier.notify_with_custom_event_id(EventId::new(EV_END));
