@@ -464,11 +464,9 @@ fn serve(
         return Err(TERMINATED.into());
     }
     let est = ipc::estimates_service(&node, run, n)?;
-    let est_ev = ipc::event_service(&node, run, "estimates", n)?;
     let cmd = ipc::commands_service(&node, run, n)?;
     let cmd_ev = ipc::event_service(&node, run, "commands", n)?;
     let truth = ipc::truth_service(&node, run, n)?;
-    let truth_ev = ipc::event_service(&node, run, "truth", n)?;
     let pins_svc = ipc::pins_service(&node, run, n)?;
     // The run's wake-up words (`msgs::wake`): the agents sleep on one, the world on the
     // other.
@@ -480,10 +478,15 @@ fn serve(
     // slot first makes the run fail here, it never feeds the agents.
     let max_len = ipc::max_sample_len(n, s.links.max_peers(n));
     let est_pub = ipc::estimates_publisher(&est, max_len)?;
-    let est_notifier = ipc::notifier(&est_ev, "world")?;
     let truth_pub = ipc::truth_publisher(&truth, n)?;
-    let truth_notifier = ipc::notifier(&truth_ev, "world")?;
     let pins_pub = ipc::pins_publisher(&pins_svc, n)?;
+    // The estimates and truth event services only now (the world alone creates them:
+    // the agents wait on `msgs::wake`): a tool that waits for them to exist finds the
+    // single publisher slots taken.
+    let est_ev = ipc::event_service(&node, run, "estimates", n)?;
+    let est_notifier = ipc::notifier(&est_ev, "world")?;
+    let truth_ev = ipc::event_service(&node, run, "truth", n)?;
+    let truth_notifier = ipc::notifier(&truth_ev, "world")?;
 
     // Start-up gate: every agent has all four ports, and its publisher is pinned.
     let t_gate = Instant::now();

@@ -487,12 +487,16 @@ fn wait_agent_ready(id: &str, g: &mut Guard) {
 
 /// What an agent that ended on its own leaves: only iceoryx2's management segment of
 /// the run's prefix (`…_node.0_10_0.global_mgmt`, shared by every node of the run; the
-/// launcher removes it with the rest at the end of a run). Its node, ports and services
+/// launcher removes it with the rest at the end of a run) and the run's wake-up
+/// segment (`R_wake`, likewise). Its node, ports and services
 /// are gone.
 fn assert_agent_cleaned_up(id: &str) {
     let left: Vec<PathBuf> = run_files(id)
         .into_iter()
         .filter(|p| !p.to_string_lossy().ends_with(".global_mgmt"))
+        // The run's wake-up segment (msgs::wake), shared by every process of the run
+        // like the management segment and removed with it.
+        .filter(|p| !p.to_string_lossy().ends_with("_wake"))
         .collect();
     assert_eq!(
         left,
