@@ -87,3 +87,63 @@ pub fn run(path: &Path, sets: &[String]) -> Result<(), String> {
     println!("{}", summary(&s).map_err(|e| e.to_string())?);
     Ok(())
 }
+
+/// `skywriter check SCENARIO --hosts HOSTS.toml`: which satellites run where, and
+/// whether each host's daemon answers (Err when one does not).
+pub fn hosts(path: &Path, sets: &[String], hosts: &Path) -> Result<(), String> {
+    let s = Scenario::from_file(path, sets).map_err(|e| e.to_string())?;
+    let n = s.satellites().map_err(|e| e.to_string())?;
+    let pl = msgs::hosts::read(hosts, n)?;
+    let local = pl.local_sats();
+    println!(
+        "hosts      {} on this machine{}",
+        local.len(),
+        if local.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", ranges(&local))
+        }
+    );
+    let mut down = Vec::new();
+    for h in &pl.hosts {
+        let state = match crate::hosts::probe(&h.connect, pl.zenoh_config.as_deref()) {
+            Ok(t) => t,
+            Err(e) => {
+                down.push(h.name.clone());
+                format!("NOT ANSWERING: {e}")
+            }
+        };
+        println!(
+            "           {} on {} at {}: satellites {}–{}: {state}",
+            h.last + 1 - h.first,
+            h.name,
+            h.connect,
+            h.first,
+            h.last
+        );
+    }
+    if down.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} did not answer", down.join(", ")))
+    }
+}
+
+/// `0-3, 7, 9-12`.
+fn ranges(v: &[usize]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
+            j += 1;
+        }
+        out.push(if i == j {
+            v[i].to_string()
+        } else {
+            format!("{}–{}", v[i], v[j])
+        });
+        i = j + 1;
+    }
+    out.join(", ")
+}

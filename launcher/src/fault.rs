@@ -112,7 +112,7 @@ pub fn command(
     hours: Option<f64>,
     wait: Duration,
 ) -> Result<String, String> {
-    let usage = "expected `kill|stop|cont|restart SAT`, `delay SAT MS`, `pause`, `resume`, `pace STEPS_PER_S`, `jam SAT --hours H` or `partition A B --hours H`";
+    let usage = "expected `kill|stop|cont|restart SAT`, `restart-host NAME`, `delay SAT MS`, `pause`, `resume`, `pace STEPS_PER_S`, `jam SAT --hours H` or `partition A B --hours H`";
     let num = |s: &str, what: &str| -> Result<f64, String> {
         s.parse::<f64>()
             .ok()
@@ -123,7 +123,8 @@ pub fn command(
         s.parse::<usize>()
             .map_err(|_| format!("{action}: satellite {s:?} is not an index"))
     };
-    const ALL: [&str; 10] = [
+    const ALL: [&str; 11] = [
+        "restart-host",
         "kill",
         "stop",
         "cont",
@@ -165,6 +166,10 @@ pub fn command(
                 })
                 .map_err(|e| format!("delay agent {k}: {e}"))
         }
+        // `--hosts`: a daemon that came back gets its agents again (docs/multihost.md).
+        ("restart-host", [name]) => send_line(dir, &format!("restart-host {name}"), wait)
+            .map(|_| format!("restart-host {name}: ok"))
+            .map_err(|e| format!("restart-host {name}: {e}")),
         ("pause" | "resume", []) => send_line(dir, action, wait)
             .map(|_| format!("{action}: ok"))
             .map_err(|e| format!("{action}: {e}")),

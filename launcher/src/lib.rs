@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod check;
 pub mod fault;
+pub mod hosts;
 pub mod inprocess;
 pub mod latency;
 pub mod page;

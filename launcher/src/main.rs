@@ -46,6 +46,11 @@ enum Cmd {
         /// change it). The trajectories do not change.
         #[arg(long, value_name = "STEPS_PER_S")]
         pace: Option<f64>,
+        /// Run some satellites' agents on other machines: a hosts file of `[[host]]`
+        /// entries (`connect = "tcp/ADDR:PORT"`, `satellites = [first, last]`), each
+        /// served by `skywriter host --listen` there (docs/multihost.md).
+        #[arg(long, value_name = "HOSTS.toml", conflicts_with = "in_process")]
+        hosts: Option<PathBuf>,
         /// Processes mode: use this run id (starts with "skyw-<pid>-"; tests).
         #[arg(long, hide = true)]
         run_id: Option<String>,
@@ -148,6 +153,21 @@ enum Cmd {
         /// Override a scenario key by its dotted path, e.g. orbit.altitude_km=300.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Also check a hosts file: which satellite runs where, and whether each
+        /// host's daemon answers.
+        #[arg(long, value_name = "HOSTS.toml")]
+        hosts: Option<PathBuf>,
+    },
+    /// Serve agents for runs launched on other machines (`run --hosts`): a daemon
+    /// listening on a Zenoh endpoint, e.g. tcp/0.0.0.0:7447 (docs/multihost.md).
+    /// Runs skywriter-relay (cargo build --release -p relay).
+    Host {
+        /// The Zenoh endpoint to listen on: tcp/ADDR:PORT or tls/ADDR:PORT.
+        #[arg(long, value_name = "ENDPOINT")]
+        listen: String,
+        /// A Zenoh configuration file (JSON5): TLS certificates, access control.
+        #[arg(long, value_name = "FILE")]
+        zenoh_config: Option<PathBuf>,
     },
 }
 
@@ -245,7 +265,18 @@ fn parse_agent_exit(v: Option<&str>) -> Result<Option<(usize, u64)>, String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
-        Cmd::Check { scenario, set } => check::run(&scenario, &set),
+        Cmd::Check {
+            scenario,
+            set,
+            hosts,
+        } => check::run(&scenario, &set).and_then(|()| match hosts {
+            Some(h) => check::hosts(&scenario, &set, &h),
+            None => Ok(()),
+        }),
+        Cmd::Host {
+            listen,
+            zenoh_config,
+        } => launcher::hosts::serve(&listen, zenoh_config.as_deref()),
         Cmd::Fault {
             dir,
             action,
@@ -347,6 +378,7 @@ fn main() -> ExitCode {
             view,
             view_keep,
             pace,
+            hosts,
             run_id,
             agent_exit,
             bad_commands,
@@ -377,6 +409,7 @@ fn main() -> ExitCode {
                     bad_commands,
                     startup_timeout_s,
                     world_threads,
+                    hosts,
                     ..Default::default()
                 },
             })

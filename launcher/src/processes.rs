@@ -76,6 +76,8 @@ pub struct ProcOptions {
     pub page: Option<PageHook>,
     /// At most so many steps per second from the start (`run --pace`).
     pub pace: Option<f64>,
+    /// `run --hosts HOSTS.toml`: satellites on other machines (docs/multihost.md).
+    pub hosts: Option<PathBuf>,
 }
 
 /// What a processes run returns to `run`.
@@ -177,7 +179,23 @@ enum Event {
     World(std::io::Result<ExitStatus>),
     /// Agent K of generation G (0 = first start, +1 per restart) ended.
     Agent(usize, u32, std::io::Result<ExitStatus>),
+    /// The relay to the other hosts ended.
+    Relay(std::io::Result<ExitStatus>),
     Signal(&'static str),
+}
+
+/// A request to the relay (remote agents, hosts) waiting for its `answer`.
+enum Pending {
+    /// A scheduled fault: the world waits for the answer on its stdin.
+    World { op: String, k: usize, step: String },
+    /// A request on the control socket (`what`: the satellite action, None for
+    /// `restart-host`).
+    Manual {
+        reply: tokio::sync::oneshot::Sender<String>,
+        what: Option<(String, usize)>,
+        line: String,
+        step: u64,
+    },
 }
 
 /// The run directory's list of pids (`launcher`, `world`, `agents[K]`, `control`), the
@@ -202,6 +220,11 @@ struct Agents {
     control: Option<PathBuf>,
     /// The run id (iceoryx2 service and file prefix), for observers.
     run_id: String,
+    /// With `--hosts`: each agent's host name, the pids of remote agents (on their
+    /// machines) and the relay's pid.
+    hosts: Option<Vec<String>>,
+    remote_pids: Vec<Option<u32>>,
+    relay: Option<u32>,
 }
 
 impl Agents {
@@ -217,6 +240,9 @@ impl Agents {
             stopped: vec![false; n],
             left: 0,
             ready: false,
+            hosts: None,
+            remote_pids: vec![None; n],
+            relay: None,
         }
     }
 
@@ -278,6 +304,14 @@ impl Agents {
             "agents": self.pids,
             "control": self.control.as_ref().map(|c| c.display().to_string()),
         });
+        let mut v = v;
+        if let (Some(h), serde_json::Value::Object(o)) = (&self.hosts, &mut v) {
+            // `agents[k]` stays a pid of this machine (null for a remote agent): tools
+            // that signal the pids of pids.json never reach another machine's process.
+            o.insert("agent_hosts".into(), serde_json::json!(h));
+            o.insert("remote_agents".into(), serde_json::json!(self.remote_pids));
+            o.insert("relay".into(), serde_json::json!(self.relay));
+        }
         let tmp = self.pids_path.with_extension("json.tmp");
         if fs::write(&tmp, format!("{v:#}\n")).is_ok() {
             let _ = fs::rename(&tmp, &self.pids_path);
@@ -394,6 +428,16 @@ async fn run_async(
 ) -> Result<ProcResult, String> {
     let t0 = Instant::now();
     let n = check(s)?;
+    let placement = match &opts.hosts {
+        Some(h) => Some(msgs::hosts::read(h, n)?),
+        None => None,
+    };
+    let relay_exe = match &placement {
+        Some(_) => Some(find_exe("skywriter-relay").map_err(|e| {
+            format!("--hosts: {e}; it is built apart from the rest: cargo build --release -p relay")
+        })?),
+        None => None,
+    };
     let fault_control = !s.faults.is_empty();
     // The page's frames: a pipe whose write end only the world inherits.
     let frames = match &opts.page {
@@ -507,7 +551,47 @@ async fn run_async(
     };
     let mut ag = Agents::new(n, dir.join(PIDS_FILE), world_pid, run_id.as_str());
     let mut failure: Option<String> = None;
-    for k in 0..n {
+    // `--hosts`: the relay stands in for every remote agent (crate relay, its own
+    // binary: the launcher never links Zenoh).
+    let mut relay_stdin: Option<tokio::process::ChildStdin> = None;
+    let mut relay_lines = None;
+    if let Some(pl) = &placement {
+        let mut rc = Command::new(relay_exe.as_ref().expect("found with the placement"));
+        rc.arg("bridge")
+            .arg("--run-id")
+            .arg(run_id.as_str())
+            .arg("--scenario")
+            .arg(&scen_path)
+            .arg("--hosts")
+            .arg(opts.hosts.as_ref().expect("hosts with the placement"))
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(
+                fs::File::create(dir.join("relay.log"))
+                    .map_err(|e| format!("relay.log: {e}"))?,
+            );
+        if let Some(pid) = world_pid {
+            rc.arg("--world-pid").arg(pid.to_string());
+        }
+        let mut relay = spawn(&mut rc, "skywriter-relay bridge", true, libc::SIGTERM)?;
+        ag.relay = relay.id();
+        ag.hosts = Some((0..n).map(|k| pl.host_name(k).to_string()).collect());
+        relay_stdin = relay.stdin.take();
+        relay_lines = relay.stdout.take().map(|o| BufReader::new(o).lines());
+        set.spawn(async move { Event::Relay(relay.wait().await) });
+        p.line(&format!(
+            "{} of {n} satellites on {} other host(s): {}",
+            n - pl.local_sats().len(),
+            pl.hosts.len(),
+            pl.hosts
+                .iter()
+                .map(|h| format!("{} {}–{} ({})", h.name, h.first, h.last, h.connect))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    let remote = |k: usize| placement.as_ref().is_some_and(|pl| pl.remote(k));
+    for k in (0..n).filter(|&k| !remote(k)) {
         match start_agent(k, false) {
             Ok(mut child) => {
                 ag.pids[k] = child.id();
@@ -527,6 +611,17 @@ async fn run_async(
             tell(&mut world_stdin, &format!("agent {k} {pid}")).await;
         }
     }
+    // The relay speaks for the remote satellites (its publishers `agent-k`).
+    if let Some(rp) = ag.relay {
+        for k in (0..n).filter(|&k| remote(k)) {
+            tell(&mut world_stdin, &format!("agent {k} {rp}")).await;
+        }
+    }
+    // Requests to the relay waiting for its answer (`answer ID TEXT`).
+    let mut pending: std::collections::HashMap<u64, Pending> = std::collections::HashMap::new();
+    let mut next_id: u64 = 1;
+    let mut relay_stats: Option<Value> = None;
+    let mut relay_done = placement.is_none();
     // By hand: `skywriter fault DIR ACTION SAT` talks to this socket; pids.json lists
     // it with every pid (for signals sent by hand). Each client is served on a task of
     // its own with a short deadline ([`serve_client`]); the main loop only carries out
@@ -579,6 +674,18 @@ async fn run_async(
                                     }));
                                 }
                             }
+                            ["fault", op, sat, step] if sat.parse::<usize>().is_ok_and(|k| k < n && remote(k)) => {
+                                // A remote agent: its host carries it out; the world
+                                // gets the answer when the relay has it.
+                                let id = next_id;
+                                next_id += 1;
+                                tell(&mut relay_stdin, &format!("fault {id} {op} {sat}")).await;
+                                pending.insert(id, Pending::World { op: op.to_string(), k: sat.parse().unwrap_or(0), step: step.to_string() });
+                                if relay_stdin.is_none() {
+                                    pending.remove(&id);
+                                    tell(&mut world_stdin, "err the relay is gone").await;
+                                }
+                            }
                             ["fault", op, sat, step] => {
                                 let answer = match sat.parse::<usize>() {
                                     Ok(k) if k < n => ag.fault(op, k, &start_agent, &mut set),
@@ -613,6 +720,116 @@ async fn run_async(
                 }
                 continue;
             }
+            line = async {
+                match relay_lines.as_mut() {
+                    Some(l) => l.next_line().await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                let l = match line {
+                    Ok(Some(l)) => l,
+                    _ => {
+                        relay_lines = None;
+                        continue;
+                    }
+                };
+                let f: Vec<&str> = l.splitn(3, ' ').collect();
+                let at = t0.elapsed().as_secs_f64();
+                match f.as_slice() {
+                    ["host", name, rest] => {
+                        let pids = rest.strip_prefix("ready").unwrap_or("").trim();
+                        for kp in pids.split(',').filter(|x| !x.is_empty()) {
+                            if let Some((k, pid)) = kp.split_once(':') {
+                                if let (Ok(k), Ok(pid)) = (k.parse::<usize>(), pid.parse::<u32>()) {
+                                    if k < n {
+                                        ag.remote_pids[k] = Some(pid);
+                                    }
+                                }
+                            }
+                        }
+                        ag.write_pids(true);
+                        p.line(&format!("[{at:.2} s] host {name}: agents started"));
+                    }
+                    ["ready"] => p.line(&format!("[{at:.2} s] relay to the other hosts ready")),
+                    ["lost", name] => {
+                        let sats = placement.as_ref().and_then(|pl| pl.hosts.iter().find(|h| h.name == *name)).map(|h| (h.first, h.last));
+                        if let Some((a, b)) = sats {
+                            for k in a..=b {
+                                ag.remote_pids[k] = None;
+                            }
+                        }
+                        ag.write_pids(!world_done);
+                        if !world_done {
+                            manual.push(serde_json::json!({
+                                "action": "host-lost", "host": name, "sats": sats.map(|(a, b)| vec![a, b]),
+                                "source": "link", "step": last_step,
+                                "at_h": last_step as f64 * s.sim.step_s / 3600.0,
+                                "wall_s": at, "result": "ok",
+                            }));
+                            if let (Some(page), Some(ev)) = (&opts.page, manual.last()) { (page.event)(ev); }
+                            p.line(&format!("[{at:.2} s] near step {last_step}: host {name} lost; the run goes on without its agents"));
+                        }
+                    }
+                    ["answer", id, text] => {
+                        let text = text.to_string();
+                        match id.parse::<u64>().ok().and_then(|id| pending.remove(&id)) {
+                            Some(Pending::World { op, k, step }) => {
+                                let ok = text == "ok" || text.starts_with("ok ");
+                                if let (true, Some(pid)) = (op == "restart" && ok, text.strip_prefix("ok ").and_then(|x| x.parse::<u32>().ok())) {
+                                    ag.remote_pids[k] = Some(pid);
+                                    // Re-pinned to the relay's publisher, which stays.
+                                    if let Some(rp) = ag.relay {
+                                        tell(&mut world_stdin, &format!("agent {k} {rp}")).await;
+                                    }
+                                }
+                                ag.write_pids(true);
+                                let answer = if ok { "ok".to_string() } else { text };
+                                p.line(&format!("[{at:.2} s] step {step}: {op} agent {k} (on its host): {answer}"));
+                                tell(&mut world_stdin, &answer).await;
+                            }
+                            Some(Pending::Manual { reply, what, line, step }) => {
+                                let ok = text == "ok" || text.starts_with("ok ");
+                                let answer = if ok { "ok".to_string() } else { text.clone() };
+                                match &what {
+                                    Some((op, k)) => {
+                                        if op == "restart" && ok {
+                                            if let Some(pid) = text.strip_prefix("ok ").and_then(|x| x.parse::<u32>().ok()) {
+                                                ag.remote_pids[*k] = Some(pid);
+                                            }
+                                            if let Some(rp) = ag.relay {
+                                                tell(&mut world_stdin, &format!("agent {k} {rp}")).await;
+                                            }
+                                        }
+                                        manual.push(serde_json::json!({
+                                            "action": op, "sat": k, "source": "manual", "host": placement.as_ref().map(|pl| pl.host_name(*k)),
+                                            "step": step, "at_h": step as f64 * s.sim.step_s / 3600.0,
+                                            "wall_s": at, "result": answer,
+                                        }));
+                                    }
+                                    None => {
+                                        let name = line.rsplit(' ').next().unwrap_or("");
+                                        manual.push(serde_json::json!({
+                                            "action": "restart-host", "host": name, "source": "manual",
+                                            "step": step, "at_h": step as f64 * s.sim.step_s / 3600.0,
+                                            "wall_s": at, "result": answer,
+                                        }));
+                                    }
+                                }
+                                if let (Some(page), Some(ev)) = (&opts.page, manual.last()) { (page.event)(ev); }
+                                ag.write_pids(true);
+                                p.line(&format!("[{at:.2} s] near step {step}: {} by hand: {answer}", line.replace(" {id}", "")));
+                                let _ = reply.send(answer);
+                            }
+                            None => {}
+                        }
+                    }
+                    ["stats", _, ..] => {
+                        relay_stats = serde_json::from_str(l.trim_start_matches("stats ")).ok();
+                    }
+                    _ => {}
+                }
+                continue;
+            }
             conn = async {
                 match control.as_ref() {
                     Some(c) => c.1.accept().await,
@@ -628,6 +845,28 @@ async fn run_async(
                 let Some(req) = req else { continue };
                 let line = req.line.clone();
                 let f: Vec<&str> = line.split_whitespace().collect();
+                let to_relay = match f.as_slice() {
+                    [op @ ("kill" | "stop" | "cont" | "restart"), sat] if !world_done => sat
+                        .parse::<usize>()
+                        .ok()
+                        .filter(|&k| k < n && remote(k))
+                        .map(|k| (format!("fault {{id}} {op} {k}"), Some((op.to_string(), k)))),
+                    ["restart-host", name] if !world_done && placement.is_some() => {
+                        Some((format!("restart-host {{id}} {name}"), None))
+                    }
+                    _ => None,
+                };
+                if let Some((line, what)) = to_relay {
+                    let id = next_id;
+                    next_id += 1;
+                    tell(&mut relay_stdin, &line.replace("{id}", &id.to_string())).await;
+                    if relay_stdin.is_none() {
+                        let _ = req.reply.send("err the relay is gone".into());
+                    } else {
+                        pending.insert(id, Pending::Manual { reply: req.reply, what, line: line.clone(), step: last_step });
+                    }
+                    continue;
+                }
                 let answer = match f.as_slice() {
                     [op @ ("kill" | "stop" | "cont" | "restart"), sat] => match sat.parse::<usize>() {
                         Ok(k) if k < n && !world_done => {
@@ -784,7 +1023,37 @@ async fn run_async(
                     ));
                 }
             }
+            Event::Relay(st) => {
+                relay_done = true;
+                if !world_done {
+                    let how = match st {
+                        Ok(st) => describe(&st),
+                        Err(e) => format!("cannot wait: {e}"),
+                    };
+                    failure = Some(format!(
+                        "skywriter-relay bridge ended during the run ({how}); last lines of relay.log:\n{}",
+                        tail(&dir.join("relay.log"), 8)
+                    ));
+                }
+            }
             Event::Signal(name) => failure = Some(format!("interrupted by {name}")),
+        }
+    }
+    // The relay: told to end, its last line (`stats`) read, then reaped below.
+    if !relay_done {
+        tell(&mut relay_stdin, "end").await;
+        if let Some(lines) = relay_lines.as_mut() {
+            let until = tokio::time::Instant::now() + GRACE;
+            while let Ok(Ok(Some(l))) = tokio::time::timeout_at(until, lines.next_line()).await {
+                if let Some(j) = l.strip_prefix("stats ") {
+                    relay_stats = serde_json::from_str(j).ok();
+                }
+            }
+        }
+    }
+    for (_, pend) in pending.drain() {
+        if let Pending::Manual { reply, .. } = pend {
+            let _ = reply.send("err the run is ending".into());
         }
     }
 
@@ -804,6 +1073,8 @@ async fn run_async(
         signal(*pid, libc::SIGTERM);
     }
     drop(world_stdin);
+    drop(relay_stdin);
+    signal(ag.relay, libc::SIGTERM);
     let kill_at = tokio::time::Instant::now() + GRACE;
     let mut killed = false;
     loop {
@@ -817,11 +1088,13 @@ async fn run_async(
                 for pid in &ag.pids {
                     signal(*pid, libc::SIGKILL);
                 }
+                signal(ag.relay, libc::SIGKILL);
                 continue;
             }
         };
         match j {
             Some(Ok(Event::World(_))) => world_done = true,
+            Some(Ok(Event::Relay(_))) => {}
             Some(Ok(Event::Agent(k, g, _))) => {
                 if g == ag.gen[k] {
                     ag.pids[k] = None;
@@ -861,6 +1134,18 @@ async fn run_async(
         }
         if let Some(r) = ready_s {
             o.insert("world_ready_s".into(), serde_json::json!(r));
+        }
+        if let Some(pl) = &placement {
+            // Where each satellite ran and what crossed each host's link.
+            let mut hosts = serde_json::json!({
+                "hosts": pl.hosts.iter().map(|h| serde_json::json!({
+                    "name": h.name, "connect": h.connect, "satellites": [h.first, h.last],
+                })).collect::<Vec<_>>(),
+            });
+            if let (Some(Value::Object(st)), Value::Object(ho)) = (relay_stats.take(), &mut hosts) {
+                ho.insert("links".into(), st.get("hosts").cloned().unwrap_or(Value::Null));
+            }
+            o.insert("hosts".into(), hosts);
         }
     }
     let pretty = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;

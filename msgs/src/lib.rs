@@ -4,6 +4,7 @@
 
 pub mod files;
 pub mod frame;
+pub mod hosts;
 pub mod ipc;
 pub mod limits;
 pub mod links;

@@ -1,0 +1,578 @@
+//! The launcher's end of a run across machines (`skywriter run … --hosts`): one
+//! process on the world's machine that stands in for every remote agent. For each
+//! remote satellite k it has the four ports named `agent-k` that the world's start-up
+//! gate counts (estimates subscriber and listener, commands publisher and notifier);
+//! the launcher names this process's pid for k (`agent K PID`), so the world pins
+//! k's commands to the bridge's publisher `agent-k` — nothing in the world or the
+//! agents changes (docs/ipc.md, "Who may write").
+//!
+//! Per step it sends each host only its agents' rows of the estimates sample
+//! (`wire::encode_rows`), publishes the commands that come back, and (when the agents
+//! hear each other's heartbeats, `control.peer_timeout_s` > 0) sends the local
+//! agents' commands to every host and each host's to the others.
+//!
+//! With the launcher it speaks lines: on stdout `host NAME ready K:PID,…`, `ready`,
+//! `lost NAME` (its liveliness token went: killed, or the link cut), `answer ID TEXT`
+//! and at the end `stats JSON`; on stdin `fault ID OP K`, `restart-host ID NAME`,
+//! `end`.
+
+use crate::daemon::{publisher, StartRequest};
+use crate::events::{Teller, Waiter, Woke};
+use crate::procs;
+use crate::wire::{self, Dropped, Foreign, Key};
+use msgs::hosts::Placement;
+use msgs::ipc::{self, kind, RunId, PROTOCOL_VERSION};
+use serde_json::{json, Value};
+use std::io::BufRead;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::Duration;
+use zenoh::{Session, Wait};
+
+/// One host's link.
+struct Link {
+    name: String,
+    first: usize,
+    last: usize,
+    sess: Session,
+    /// Its part of the run is up (false once its token went, until a restart).
+    alive: AtomicBool,
+    /// Estimates bytes and samples sent to it.
+    bytes: AtomicU64,
+    samples: AtomicU64,
+    /// Samples on its link that were not this run's, by reason.
+    dropped: Mutex<Dropped>,
+    /// Times its part was lost.
+    lost: AtomicU64,
+}
+
+fn say(line: &str) {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    let _ = writeln!(o, "{line}");
+    let _ = o.flush();
+}
+
+/// Asks a host's daemon to start its part; the agents' pids.
+fn start(link: &Link, run: &RunId, scenario: &str) -> Result<Vec<(usize, u32)>, String> {
+    let req = StartRequest {
+        version: PROTOCOL_VERSION,
+        run: run.as_str().to_string(),
+        host: link.name.clone(),
+        first: link.first,
+        last: link.last,
+        scenario: scenario.to_string(),
+    };
+    let body = serde_json::to_string(&req).map_err(|e| e.to_string())?;
+    let replies = link
+        .sess
+        .get(wire::start_key())
+        .payload(body)
+        .timeout(Duration::from_secs(120))
+        .wait()
+        .map_err(|e| format!("{}: start request: {e}", link.name))?;
+    match replies.recv() {
+        Ok(r) => match r.result() {
+            Ok(s) => {
+                let v: Value = serde_json::from_slice(&s.payload().to_bytes())
+                    .map_err(|e| format!("{}: its answer: {e}", link.name))?;
+                let pids = v["pids"]
+                    .as_array()
+                    .map(|a| {
+                        a.iter()
+                            .filter_map(|p| Some((p[0].as_u64()? as usize, p[1].as_u64()? as u32)))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                Ok(pids)
+            }
+            Err(e) => Err(format!(
+                "{} refused the run: {}",
+                link.name,
+                String::from_utf8_lossy(&e.payload().to_bytes())
+            )),
+        },
+        Err(_) => Err(format!(
+            "{}: no daemon answered (is `skywriter host --listen …` running there?)",
+            link.name
+        )),
+    }
+}
+
+fn pid_list(p: &[(usize, u32)]) -> String {
+    p.iter()
+        .map(|(k, pid)| format!("{k}:{pid}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// Runs the bridge until `end`, stdin's end, or SIGTERM.
+pub fn run(
+    run_id: &str,
+    scenario: &Path,
+    hosts: &Path,
+    world_pid: Option<u32>,
+) -> Result<(), String> {
+    procs::catch_termination();
+    ipc::quiet_logs();
+    let run = RunId::new(run_id)?;
+    let s = msgs::Scenario::from_file(scenario, &[]).map_err(|e| e.to_string())?;
+    let n = s.satellites().map_err(|e| e.to_string())?;
+    let scen_text = std::fs::read_to_string(scenario).map_err(|e| e.to_string())?;
+    let place: Placement = msgs::hosts::read(hosts, n)?;
+    let heartbeats = s.control.peer_timeout_s > 0.0;
+    let mut links = Vec::new();
+    for h in &place.hosts {
+        let sess = crate::zconf::connect(&h.connect, place.zenoh_config.as_deref())
+            .map_err(|e| format!("{}: {e}", h.name))?;
+        links.push(Arc::new(Link {
+            name: h.name.clone(),
+            first: h.first,
+            last: h.last,
+            sess,
+            alive: AtomicBool::new(false),
+            bytes: AtomicU64::new(0),
+            samples: AtomicU64::new(0),
+            dropped: Mutex::new(Dropped::default()),
+            lost: AtomicU64::new(0),
+        }));
+    }
+    let links: Arc<Vec<Arc<Link>>> = Arc::new(links);
+    let mut tokens = Vec::new();
+    for l in links.iter() {
+        tokens.push(
+            l.sess
+                .liveliness()
+                .declare_token(wire::bridge_token(run.as_str()))
+                .wait()
+                .map_err(|e| format!("{}: liveliness token: {e}", l.name))?,
+        );
+    }
+    // Start every host's part (in parallel: each waits for its agents).
+    let starts: Vec<_> = links
+        .iter()
+        .map(|l| {
+            let (l, r, t) = (l.clone(), run.clone(), scen_text.clone());
+            std::thread::spawn(move || start(&l, &r, &t))
+        })
+        .collect();
+    for (l, h) in links.iter().zip(starts) {
+        let pids = h.join().map_err(|_| "internal: start thread")??;
+        l.alive.store(true, Ordering::SeqCst);
+        say(&format!("host {} ready {}", l.name, pid_list(&pids)));
+    }
+    let ended = Arc::new(AtomicBool::new(false));
+    let mut watchers = Vec::new();
+    for l in links.iter() {
+        let (l2, e2) = (l.clone(), ended.clone());
+        watchers.push(
+            l.sess
+                .liveliness()
+                .declare_subscriber(wire::host_token(run.as_str(), &l.name))
+                .callback(move |smp| {
+                    if smp.kind() == zenoh::sample::SampleKind::Delete
+                        && !e2.load(Ordering::SeqCst)
+                        && l2.alive.swap(false, Ordering::SeqCst)
+                    {
+                        l2.lost.fetch_add(1, Ordering::SeqCst);
+                        say(&format!("lost {}", l2.name));
+                    }
+                })
+                .wait()
+                .map_err(|e| format!("{}: liveliness: {e}", l.name))?,
+        );
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut threads = Vec::new();
+    // Each host's commands into the world's iceoryx2 (ports ready before `ready`).
+    let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
+    for hi in 0..links.len() {
+        let (run, links, stop, tx) = (run.clone(), links.clone(), stop.clone(), ready_tx.clone());
+        threads.push(std::thread::spawn(move || {
+            if let Err(e) = host_in(&run, n, hi, &links, heartbeats, &stop, &tx) {
+                let _ = tx.send(Err(e.clone()));
+                eprintln!("skywriter-relay: {}: {e}", links[hi].name);
+            }
+        }));
+    }
+    {
+        let (run, links, stop, tx, ended) =
+            (run.clone(), links.clone(), stop.clone(), ready_tx.clone(), ended.clone());
+        threads.push(std::thread::spawn(move || {
+            if let Err(e) = estimates_out(&run, n, world_pid, &links, &stop, &ended, &tx) {
+                let _ = tx.send(Err(e.clone()));
+                eprintln!("skywriter-relay: estimates: {e}");
+            }
+        }));
+    }
+    let mut want = links.len() + 1;
+    if heartbeats {
+        let (run, links, stop, tx) = (run.clone(), links.clone(), stop.clone(), ready_tx.clone());
+        let local: Vec<bool> = (0..n).map(|k| !place.remote(k)).collect();
+        threads.push(std::thread::spawn(move || {
+            if let Err(e) = local_commands_out(&run, n, world_pid, &local, &links, &stop, &tx) {
+                let _ = tx.send(Err(e.clone()));
+                eprintln!("skywriter-relay: heartbeats: {e}");
+            }
+        }));
+        want += 1;
+    }
+    drop(ready_tx);
+    while want > 0 {
+        match ready_rx.recv() {
+            Ok(Ok(())) => want -= 1,
+            Ok(Err(e)) => return Err(e),
+            Err(_) => return Err("internal: a relay thread ended while starting".into()),
+        }
+    }
+    say("ready");
+
+    // The launcher's requests, until `end` or stdin's end (the launcher is gone).
+    let (line_tx, line_rx) = mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for l in std::io::stdin().lock().lines() {
+            match l {
+                Ok(l) => {
+                    if line_tx.send(l).is_err() {
+                        return;
+                    }
+                }
+                Err(_) => return,
+            }
+        }
+    });
+    loop {
+        if procs::stopping() {
+            break;
+        }
+        let line = match line_rx.recv_timeout(Duration::from_millis(200)) {
+            Ok(l) => l,
+            Err(mpsc::RecvTimeoutError::Timeout) => continue,
+            Err(_) => break,
+        };
+        let f: Vec<&str> = line.split_whitespace().collect();
+        match f.as_slice() {
+            ["end"] => break,
+            ["fault", id, op, k] => {
+                let a = match k.parse::<usize>().ok().and_then(|k| links.iter().find(|l| (l.first..=l.last).contains(&k))) {
+                    Some(l) => ask(&l.sess, &wire::fault_key(run.as_str(), &l.name), &format!("{op} {k}")),
+                    None => format!("err satellite {k} is not on another host"),
+                };
+                say(&format!("answer {id} {a}"));
+            }
+            ["restart-host", id, name] => {
+                let a = match links.iter().find(|l| l.name == *name) {
+                    Some(l) if l.alive.load(Ordering::SeqCst) => {
+                        format!("err {name} is running its part of the run")
+                    }
+                    Some(l) => match start(l, &run, &scen_text) {
+                        Ok(pids) => {
+                            l.alive.store(true, Ordering::SeqCst);
+                            say(&format!("host {} ready {}", l.name, pid_list(&pids)));
+                            "ok".to_string()
+                        }
+                        Err(e) => format!("err {e}"),
+                    },
+                    None => format!("err no host named {name}"),
+                };
+                say(&format!("answer {id} {a}"));
+            }
+            _ => say(&format!("answer 0 err unknown request {line:?}")),
+        }
+    }
+    ended.store(true, Ordering::SeqCst);
+    stop.store(true, Ordering::SeqCst);
+    for t in threads {
+        let _ = t.join();
+    }
+    let per_host: Vec<Value> = links
+        .iter()
+        .map(|l| {
+            let samples = l.samples.load(Ordering::SeqCst);
+            let bytes = l.bytes.load(Ordering::SeqCst);
+            json!({
+                "host": l.name,
+                "satellites": [l.first, l.last],
+                "estimates_samples": samples,
+                "estimates_bytes": bytes,
+                "estimates_bytes_per_step": if samples > 0 { bytes as f64 / samples as f64 } else { 0.0 },
+                "lost": l.lost.load(Ordering::SeqCst),
+                "dropped": l.dropped.lock().map(|d| d.json()).unwrap_or(Value::Null),
+            })
+        })
+        .collect();
+    say(&format!("stats {}", json!({ "hosts": per_host })));
+    drop(watchers);
+    drop(tokens);
+    Ok(())
+}
+
+/// A query with one text answer (a hand fault on a remote agent).
+fn ask(sess: &Session, key: &str, body: &str) -> String {
+    let r = match sess
+        .get(key)
+        .payload(body.to_string())
+        .timeout(Duration::from_secs(40))
+        .wait()
+    {
+        Ok(r) => r,
+        Err(e) => return format!("err {e}"),
+    };
+    match r.recv() {
+        Ok(rep) => match rep.result() {
+            Ok(s) => String::from_utf8_lossy(&s.payload().to_bytes()).to_string(),
+            Err(e) => format!("err {}", String::from_utf8_lossy(&e.payload().to_bytes())),
+        },
+        Err(_) => "err the host did not answer".into(),
+    }
+}
+
+fn count(l: &Link, f: Foreign, key: &str) {
+    if let Ok(mut d) = l.dropped.lock() {
+        let c = d.add(f);
+        if ipc::worth_logging(c) {
+            eprintln!(
+                "skywriter-relay: {}: dropped a sample on {key}: {} (the {c}th for this reason)",
+                l.name,
+                f.as_str()
+            );
+        }
+    }
+}
+
+/// Host `hi`'s commands: Zenoh → the world's commands service, through publishers
+/// named `agent-k`; and on to the other hosts (heartbeats).
+fn host_in(
+    run: &RunId,
+    n: usize,
+    hi: usize,
+    links: &[Arc<Link>],
+    heartbeats: bool,
+    stop: &AtomicBool,
+    ready: &mpsc::Sender<Result<(), String>>,
+) -> Result<(), String> {
+    let l = &links[hi];
+    let cfg = ipc::config(run, n)?;
+    let node = ipc::node_with(
+        &format!("relay-{}", l.name),
+        &cfg,
+        iceoryx2::prelude::SignalHandlingMode::Disabled,
+    )?;
+    let cmd = ipc::commands_service(&node, run, n)?;
+    let names: Vec<String> = (l.first..=l.last).map(ipc::agent_name).collect();
+    let pubs = names
+        .iter()
+        .map(|p| ipc::commands_publisher(&cmd, p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let tell = Teller::many(&node, run, "commands", n, &names)?;
+    // The other hosts' publishers for this host's commands (heartbeats).
+    let mut fwd: Vec<(usize, Vec<zenoh::pubsub::Publisher<'static>>)> = Vec::new();
+    if heartbeats {
+        for (j, o) in links.iter().enumerate() {
+            if j != hi {
+                let v = (l.first..=l.last)
+                    .map(|k| publisher(&o.sess, wire::cmd_key(run.as_str(), k)))
+                    .collect::<Result<Vec<_>, _>>()?;
+                fwd.push((j, v));
+            }
+        }
+    }
+    let (tx, rx) = mpsc::channel::<(String, Vec<u8>)>();
+    let _sub = l
+        .sess
+        .declare_subscriber(wire::ALL_DATA)
+        .callback(move |s| {
+            let _ = tx.send((
+                s.key_expr().as_str().to_string(),
+                s.payload().to_bytes().into_owned(),
+            ));
+        })
+        .wait()
+        .map_err(|e| format!("subscribing: {e}"))?;
+    let _ = ready.send(Ok(()));
+    while !stop.load(Ordering::SeqCst) {
+        let (key, b) = match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok(x) => x,
+            Err(mpsc::RecvTimeoutError::Timeout) => continue,
+            Err(_) => break,
+        };
+        match wire::parse_key(&key, run.as_str(), n) {
+            Ok(Key::Cmd(k)) if (l.first..=l.last).contains(&k) => {
+                match wire::decode_command(&b, k) {
+                    Ok(c) => {
+                        let _ = pubs[k - l.first].send_copy(c);
+                        tell.data()?;
+                        for (j, v) in &fwd {
+                            if links[*j].alive.load(Ordering::SeqCst) {
+                                let _ = v[k - l.first].put(b.clone()).wait();
+                            }
+                        }
+                    }
+                    Err(f) => count(l, f, &key),
+                }
+            }
+            // Our own puts to this host (local agents' heartbeats) are not echoed by
+            // Zenoh; anything else of this run on this link is out of place.
+            Ok(_) => count(l, Foreign::Key, &key),
+            Err(f) => count(l, f, &key),
+        }
+    }
+    Ok(())
+}
+
+/// The world's estimates → each host, only its rows.
+fn estimates_out(
+    run: &RunId,
+    n: usize,
+    world_pid: Option<u32>,
+    links: &[Arc<Link>],
+    stop: &AtomicBool,
+    ended: &AtomicBool,
+    ready: &mpsc::Sender<Result<(), String>>,
+) -> Result<(), String> {
+    let cfg = ipc::config(run, n)?;
+    let node = ipc::node_with(
+        "relay-estimates",
+        &cfg,
+        iceoryx2::prelude::SignalHandlingMode::Disabled,
+    )?;
+    let est = ipc::estimates_service(&node, run, n)?;
+    let names: Vec<String> = links
+        .iter()
+        .flat_map(|l| (l.first..=l.last).map(ipc::agent_name))
+        .collect();
+    let subs = names
+        .iter()
+        .map(|p| ipc::estimates_subscriber(&est, p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let waiter = Waiter::many(&node, run, "estimates", n, &names)?;
+    let pubs = links
+        .iter()
+        .map(|l| publisher(&l.sess, wire::est_key(run.as_str(), &l.name)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let _ = ready.send(Ok(()));
+    let mut world: Option<u128> = None;
+    let mut buf = Vec::new();
+    while !stop.load(Ordering::SeqCst) {
+        if waiter.wait(Duration::from_millis(100))? == Woke::Signal {
+            continue;
+        }
+        // Every subscriber holds the same sample: read the first, empty the others.
+        for s in &subs[1..] {
+            while s.receive().ok().flatten().is_some() {}
+        }
+        while let Some(smp) = subs[0].receive().map_err(|e| format!("estimates: {e:?}"))? {
+            if world.is_none() {
+                world = match world_pid {
+                    Some(pid) => ipc::publisher_of(&est, pid),
+                    None => ipc::publishers(&est).first().map(|p| p.id),
+                };
+            }
+            let h = *smp.user_header();
+            if Some(smp.header().publisher_id().value()) != world
+                || h.version != PROTOCOL_VERSION
+                || h.n as usize != n
+            {
+                continue;
+            }
+            let entries = smp.payload();
+            let mut all_end = true;
+            for (l, p) in links.iter().zip(&pubs) {
+                if !l.alive.load(Ordering::SeqCst) {
+                    continue;
+                }
+                if wire::encode_rows(&h, entries, l.first, l.last, &mut buf).is_none() {
+                    continue;
+                }
+                all_end &= (l.first..=l.last).all(|k| {
+                    ipc::sample_row(entries, n, k).is_some_and(|r| r[0].kind == kind::END)
+                });
+                p.put(buf.clone())
+                    .wait()
+                    .map_err(|e| format!("{}: sending estimates: {e}", l.name))?;
+                l.bytes.fetch_add(buf.len() as u64, Ordering::Relaxed);
+                l.samples.fetch_add(1, Ordering::Relaxed);
+            }
+            if all_end {
+                // The hosts' parts end now: their tokens going is not a loss.
+                ended.store(true, Ordering::SeqCst);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The local agents' commands (from the publishers the world pinned) → every host, as
+/// heartbeats for the remote agents.
+fn local_commands_out(
+    run: &RunId,
+    n: usize,
+    world_pid: Option<u32>,
+    local: &[bool],
+    links: &[Arc<Link>],
+    stop: &AtomicBool,
+    ready: &mpsc::Sender<Result<(), String>>,
+) -> Result<(), String> {
+    let cfg = ipc::config(run, n)?;
+    let node = ipc::node_with(
+        "relay-heartbeats",
+        &cfg,
+        iceoryx2::prelude::SignalHandlingMode::Disabled,
+    )?;
+    let cmd = ipc::commands_service(&node, run, n)?;
+    let sub = ipc::heartbeat_subscriber(&cmd, "relay")?;
+    let ps = ipc::pins_service(&node, run, n)?;
+    let psub = ipc::pins_subscriber(&ps, "relay")?;
+    let waiter = Waiter::new(&node, run, "commands", n, "relay")?;
+    let mut pubs: Vec<Vec<Option<zenoh::pubsub::Publisher<'static>>>> = Vec::new();
+    for l in links {
+        let mut v = Vec::new();
+        for (k, &loc) in local.iter().enumerate() {
+            v.push(if loc {
+                Some(publisher(&l.sess, wire::cmd_key(run.as_str(), k))?)
+            } else {
+                None
+            });
+        }
+        pubs.push(v);
+    }
+    let _ = ready.send(Ok(()));
+    let mut pins: Vec<u128> = vec![0; n];
+    let mut world: Option<u128> = None;
+    while !stop.load(Ordering::SeqCst) {
+        if waiter.wait(Duration::from_millis(100))? == Woke::Signal {
+            continue;
+        }
+        while let Some(p) = psub.receive().map_err(|e| format!("pins: {e:?}"))? {
+            if world.is_none() {
+                world = match world_pid {
+                    Some(pid) => ipc::publisher_of(&ps, pid),
+                    None => ipc::publishers(&ps).first().map(|p| p.id),
+                };
+            }
+            if world == Some(p.header().publisher_id().value()) && p.payload().len() == n {
+                for (k, pin) in p.payload().iter().enumerate() {
+                    pins[k] = if pin.sat as usize == k { pin.id() } else { 0 };
+                }
+            }
+        }
+        while let Some(smp) = sub.receive().map_err(|e| format!("commands: {e:?}"))? {
+            let k = smp.payload().sat as usize;
+            let id = smp.header().publisher_id().value();
+            if k >= n || !local[k] || pins[k] != id || id == 0 {
+                continue;
+            }
+            let b = wire::encode_command(smp.payload());
+            for (l, v) in links.iter().zip(&pubs) {
+                if l.alive.load(Ordering::SeqCst) {
+                    if let Some(p) = &v[k] {
+                        let _ = p.put(b.to_vec()).wait();
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,105 @@
+//! Child processes of the relay: finding the agent's executable, starting an agent
+//! that the kernel kills when its starter goes, ending children, and the process's
+//! own end on SIGTERM/SIGINT (a flag the loops look at).
+
+use std::path::PathBuf;
+use std::process::{Child, Command};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// SIGTERM and SIGINT set [`stopping`] instead of ending the process at once.
+pub fn catch_termination() {
+    // SAFETY: the handler only stores into an atomic (async-signal-safe).
+    unsafe {
+        libc::signal(libc::SIGTERM, on_signal as libc::sighandler_t);
+        libc::signal(libc::SIGINT, on_signal as libc::sighandler_t);
+    }
+}
+
+/// Whether SIGTERM or SIGINT came.
+pub fn stopping() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// A sibling executable: next to this one (or one directory up, for test binaries),
+/// else on PATH.
+pub fn find_exe(name: &str) -> Result<PathBuf, String> {
+    if let Ok(me) = std::env::current_exe() {
+        for dir in me.ancestors().skip(1).take(2) {
+            let p = dir.join(name);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    if let Some(path) = std::env::var_os("PATH") {
+        for dir in std::env::split_paths(&path) {
+            let p = dir.join(name);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    Err(format!(
+        "cannot find {name} next to this executable nor on PATH (cargo build --release -p launcher)"
+    ))
+}
+
+/// Starts `cmd` in a process group of its own, killed by the kernel (SIGKILL) when
+/// the thread that starts it ends (PR_SET_PDEATHSIG), as the launcher does.
+pub fn spawn(cmd: &mut Command) -> std::io::Result<Child> {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::setpgid(0, 0);
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong);
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    cmd.spawn()
+}
+
+/// Sends `sig` to process `pid`.
+pub fn signal(pid: u32, sig: libc::c_int) {
+    // SAFETY: plain kill(2).
+    unsafe {
+        libc::kill(pid as libc::pid_t, sig);
+    }
+}
+
+/// Ends children: SIGCONT and SIGTERM, then SIGKILL after `grace`; reaps all.
+pub fn end_all(children: &mut [Child], grace: Duration) {
+    for c in children.iter() {
+        signal(c.id(), libc::SIGCONT);
+        signal(c.id(), libc::SIGTERM);
+    }
+    let t = Instant::now();
+    loop {
+        let alive = children
+            .iter_mut()
+            .filter(|c| matches!(c.try_wait(), Ok(None)))
+            .count();
+        if alive == 0 {
+            return;
+        }
+        if t.elapsed() >= grace {
+            for c in children.iter_mut() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
