@@ -567,8 +567,7 @@ async fn run_async(
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(
-                fs::File::create(dir.join("relay.log"))
-                    .map_err(|e| format!("relay.log: {e}"))?,
+                fs::File::create(dir.join("relay.log")).map_err(|e| format!("relay.log: {e}"))?,
             );
         if let Some(pid) = world_pid {
             rc.arg("--world-pid").arg(pid.to_string());
@@ -1143,7 +1142,10 @@ async fn run_async(
                 })).collect::<Vec<_>>(),
             });
             if let (Some(Value::Object(st)), Value::Object(ho)) = (relay_stats.take(), &mut hosts) {
-                ho.insert("links".into(), st.get("hosts").cloned().unwrap_or(Value::Null));
+                ho.insert(
+                    "links".into(),
+                    st.get("hosts").cloned().unwrap_or(Value::Null),
+                );
             }
             o.insert("hosts".into(), hosts);
         }

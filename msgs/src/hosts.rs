@@ -68,7 +68,9 @@ impl Placement {
 
     /// The satellites run on the launcher's machine.
     pub fn local_sats(&self) -> Vec<usize> {
-        (0..self.where_.len()).filter(|&k| !self.remote(k)).collect()
+        (0..self.where_.len())
+            .filter(|&k| !self.remote(k))
+            .collect()
     }
 }
 
@@ -199,7 +201,10 @@ mod tests {
         )
         .unwrap();
         let names: Vec<&str> = (0..6).map(|k| p.host_name(k)).collect();
-        assert_eq!(names, ["local", "local", "host-1", "host-1", "local", "lab"]);
+        assert_eq!(
+            names,
+            ["local", "local", "host-1", "host-1", "local", "lab"]
+        );
         assert_eq!(p.local_sats(), [0, 1, 4]);
         assert!(p.hosts[1].has(5) && !p.hosts[0].has(4));
     }

@@ -198,8 +198,13 @@ pub fn run(
         }));
     }
     {
-        let (run, links, stop, tx, ended) =
-            (run.clone(), links.clone(), stop.clone(), ready_tx.clone(), ended.clone());
+        let (run, links, stop, tx, ended) = (
+            run.clone(),
+            links.clone(),
+            stop.clone(),
+            ready_tx.clone(),
+            ended.clone(),
+        );
         threads.push(std::thread::spawn(move || {
             if let Err(e) = estimates_out(&run, n, world_pid, &links, &stop, &ended, &tx) {
                 let _ = tx.send(Err(e.clone()));
@@ -256,8 +261,16 @@ pub fn run(
         match f.as_slice() {
             ["end"] => break,
             ["fault", id, op, k] => {
-                let a = match k.parse::<usize>().ok().and_then(|k| links.iter().find(|l| (l.first..=l.last).contains(&k))) {
-                    Some(l) => ask(&l.sess, &wire::fault_key(run.as_str(), &l.name), &format!("{op} {k}")),
+                let a = match k
+                    .parse::<usize>()
+                    .ok()
+                    .and_then(|k| links.iter().find(|l| (l.first..=l.last).contains(&k)))
+                {
+                    Some(l) => ask(
+                        &l.sess,
+                        &wire::fault_key(run.as_str(), &l.name),
+                        &format!("{op} {k}"),
+                    ),
                     None => format!("err satellite {k} is not on another host"),
                 };
                 say(&format!("answer {id} {a}"));

@@ -76,18 +76,16 @@ pub fn serve(listen: &str, zenoh_config: Option<&Path>) -> Result<(), String> {
         let bytes = query.payload().map(|p| p.to_bytes().into_owned());
         let req: Result<StartRequest, String> = match bytes {
             None => Err("a start request needs a payload".into()),
-            Some(b) => {
-                match serde_json::from_slice::<Value>(&b) {
-                    Err(e) => Err(format!("start request: {e}")),
-                    Ok(v) => match v.get("version").and_then(Value::as_u64) {
-                        Some(x) if x != PROTOCOL_VERSION as u64 => {
-                            Err(version_refusal(x.min(u32::MAX as u64) as u32))
-                        }
-                        None => Err("a start request without a protocol version".into()),
-                        _ => serde_json::from_value(v).map_err(|e| format!("start request: {e}")),
-                    },
-                }
-            }
+            Some(b) => match serde_json::from_slice::<Value>(&b) {
+                Err(e) => Err(format!("start request: {e}")),
+                Ok(v) => match v.get("version").and_then(Value::as_u64) {
+                    Some(x) if x != PROTOCOL_VERSION as u64 => {
+                        Err(version_refusal(x.min(u32::MAX as u64) as u32))
+                    }
+                    None => Err("a start request without a protocol version".into()),
+                    _ => serde_json::from_value(v).map_err(|e| format!("start request: {e}")),
+                },
+            },
         };
         let req = match req {
             Ok(r) => r,
@@ -109,9 +107,7 @@ pub fn serve(listen: &str, zenoh_config: Option<&Path>) -> Result<(), String> {
             .recv_timeout(Duration::from_secs(600))
             .unwrap_or_else(|_| Err("the run's part did not start".into()));
         let _ = match answer {
-            Ok(v) => query
-                .reply(query.key_expr().clone(), v.to_string())
-                .wait(),
+            Ok(v) => query.reply(query.key_expr().clone(), v.to_string()).wait(),
             Err(e) => query.reply_err(e).wait(),
         };
     }
@@ -137,7 +133,9 @@ pub fn probe(connect: &str, zenoh_config: Option<&Path>) -> Result<String, Strin
                 if t.contains(&format!("protocol version {PROTOCOL_VERSION},")) {
                     Ok(t)
                 } else {
-                    Err(format!("{t} (this skywriter speaks version {PROTOCOL_VERSION})"))
+                    Err(format!(
+                        "{t} (this skywriter speaks version {PROTOCOL_VERSION})"
+                    ))
                 }
             }
             Err(e) => Err(String::from_utf8_lossy(&e.payload().to_bytes()).to_string()),
@@ -167,7 +165,6 @@ struct Part {
     last: usize,
     dir: PathBuf,
     agent_exe: PathBuf,
-    heartbeats: bool,
     /// The agent processes (index k − first), None once reaped.
     agents: Vec<Option<Child>>,
     /// Killed on purpose.
@@ -258,7 +255,8 @@ fn part(
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let scen = dir.join("scenario.toml");
     std::fs::write(&scen, &req.scenario).map_err(|e| format!("{}: {e}", scen.display()))?;
-    let s = msgs::Scenario::from_file(&scen, &[]).map_err(|e| format!("the run's scenario: {e}"))?;
+    let s =
+        msgs::Scenario::from_file(&scen, &[]).map_err(|e| format!("the run's scenario: {e}"))?;
     let n = s.satellites().map_err(|e| e.to_string())?;
     if req.first > req.last || req.last >= n {
         return Err(format!(
@@ -279,7 +277,6 @@ fn part(
         last: req.last,
         dir: dir.to_path_buf(),
         agent_exe: procs::find_exe("skywriter-agent")?,
-        heartbeats,
         agents: Vec::new(),
         killed: vec![false; m],
         table: Vec::new(),
@@ -341,7 +338,10 @@ fn part(
             })
             .collect();
         if (p.first..=p.last).all(|k| ok[k]) && pins.iter().all(Option::is_some) {
-            break pins.into_iter().map(|x| x.unwrap_or(0)).collect::<Vec<u128>>();
+            break pins
+                .into_iter()
+                .map(|x| x.unwrap_or(0))
+                .collect::<Vec<u128>>();
         }
         if procs::stopping() {
             return Err("terminated while the agents started".into());
@@ -365,15 +365,15 @@ fn part(
     };
     *p.pins.lock().map_err(|_| "pins lock")? = my_pins.clone();
     p.table = (0..n)
-            .map(|k| {
-                if (p.first..=p.last).contains(&k) {
-                    Pin::new(k, expected[k].unwrap_or(0), my_pins[k - p.first])
-                } else {
-                    let id = others[k].as_ref().map(|x| x.id().value()).unwrap_or(0);
-                    Pin::new(k, std::process::id(), id)
-                }
-            })
-            .collect();
+        .map(|k| {
+            if (p.first..=p.last).contains(&k) {
+                Pin::new(k, expected[k].unwrap_or(0), my_pins[k - p.first])
+            } else {
+                let id = others[k].as_ref().map(|x| x.id().value()).unwrap_or(0);
+                Pin::new(k, std::process::id(), id)
+            }
+        })
+        .collect();
     if let Some((_, pp)) = &pins {
         publish_pins(pp, &p.table, n)?;
     }

@@ -17,8 +17,8 @@ extern "C" fn on_signal(_: libc::c_int) {
 pub fn catch_termination() {
     // SAFETY: the handler only stores into an atomic (async-signal-safe).
     unsafe {
-        libc::signal(libc::SIGTERM, on_signal as libc::sighandler_t);
-        libc::signal(libc::SIGINT, on_signal as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
     }
 }
 
@@ -88,7 +88,8 @@ pub fn end_all(children: &mut [Child], grace: Duration) {
     loop {
         let alive = children
             .iter_mut()
-            .filter(|c| matches!(c.try_wait(), Ok(None)))
+            .map(|c| matches!(c.try_wait(), Ok(None)))
+            .filter(|alive| *alive)
             .count();
         if alive == 0 {
             return;

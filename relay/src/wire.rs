@@ -233,7 +233,9 @@ pub fn decode_rows(
     if b.len() < lens_at + 4 * m {
         return bad;
     }
-    let lens: Vec<usize> = (0..m).map(|i| u32_at(b, lens_at + 4 * i) as usize).collect();
+    let lens: Vec<usize> = (0..m)
+        .map(|i| u32_at(b, lens_at + 4 * i) as usize)
+        .collect();
     let total: usize = lens.iter().sum();
     if lens.iter().any(|&l| l == 0 || l > n) || b.len() != lens_at + 4 * m + ENTRY * total {
         return bad;
@@ -364,7 +366,10 @@ mod tests {
             step: 9,
             t: 540.0,
             sat,
-            own: Cartesian::new(V3::new(6.7e6, sat as f64, 0.1 + 0.2), V3::new(-0.0, 7.7e3, 1e-300)),
+            own: Cartesian::new(
+                V3::new(6.7e6, sat as f64, 0.1 + 0.2),
+                V3::new(-0.0, 7.7e3, 1e-300),
+            ),
             peers: peers
                 .iter()
                 .map(|&j| Peer {
@@ -425,7 +430,10 @@ mod tests {
         // Another range, size or version is refused.
         assert_eq!(decode_rows(&b, 4, 0, 3).unwrap_err(), Foreign::Payload);
         assert_eq!(decode_rows(&b, 5, 1, 3).unwrap_err(), Foreign::Payload);
-        assert_eq!(decode_rows(&b[..b.len() - 1], 4, 1, 3).unwrap_err(), Foreign::Payload);
+        assert_eq!(
+            decode_rows(&b[..b.len() - 1], 4, 1, 3).unwrap_err(),
+            Foreign::Payload
+        );
         let mut v = b.clone();
         v[28] = 3;
         assert_eq!(decode_rows(&v, 4, 1, 3).unwrap_err(), Foreign::Version);
@@ -467,10 +475,16 @@ mod tests {
         assert_eq!(parse_key(&est_key(r, "b"), r, 4), Ok(Key::Est("b".into())));
         assert_eq!(parse_key(&cmd_key(r, 3), r, 4), Ok(Key::Cmd(3)));
         assert_eq!(parse_key(&cmd_key(r, 4), r, 4), Err(Foreign::Key));
-        assert_eq!(parse_key(&cmd_key("skyw-2-0000abcd", 3), r, 4), Err(Foreign::Run));
+        assert_eq!(
+            parse_key(&cmd_key("skyw-2-0000abcd", 3), r, 4),
+            Err(Foreign::Run)
+        );
         let old = format!("skyw/3/{r}/cmd/1");
         assert_eq!(parse_key(&old, r, 4), Err(Foreign::Version));
-        assert_eq!(parse_key(&format!("skyw/4/{r}/cmd/01"), r, 4), Err(Foreign::Key));
+        assert_eq!(
+            parse_key(&format!("skyw/4/{r}/cmd/01"), r, 4),
+            Err(Foreign::Key)
+        );
         assert_eq!(parse_key(&format!("skyw/4/{r}/x"), r, 4), Err(Foreign::Key));
         let mut d = Dropped::default();
         d.add(Foreign::Run);

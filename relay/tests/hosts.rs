@@ -312,18 +312,34 @@ fn a_run_over_loopback_is_byte_identical_to_in_process() {
     // 3·(1 + 5) entries, not the whole sample (6 + 6·6 entries).
     let link = &s["hosts"]["links"][0];
     let per_step = link["estimates_bytes_per_step"].as_f64().unwrap();
-    assert!(per_step > 52.0 && per_step <= (52 + 18 * 56) as f64, "{link}");
+    assert!(
+        per_step > 52.0 && per_step <= (52 + 18 * 56) as f64,
+        "{link}"
+    );
     assert!(link["estimates_samples"].as_u64().unwrap() >= 60, "{link}");
     // The daemon's part ended by itself and removed its files; it counted the strays.
-    let end = d.wait_line(&format!("run {run} (b): the run is over"), Duration::from_secs(60));
+    let end = d.wait_line(
+        &format!("run {run} (b): the run is over"),
+        Duration::from_secs(60),
+    );
     let dropped: serde_json::Value =
         serde_json::from_str(end.split("dropped ").nth(1).unwrap()).unwrap();
-    assert!(dropped["by_reason"]["version"].as_u64().unwrap() >= 1, "{end}");
+    assert!(
+        dropped["by_reason"]["version"].as_u64().unwrap() >= 1,
+        "{end}"
+    );
     assert!(dropped["by_reason"]["run"].as_u64().unwrap() >= 1, "{end}");
     assert!(dropped["by_reason"]["key"].as_u64().unwrap() >= 1, "{end}");
-    d.wait_line(&format!("run {run} (b) ended; removed"), Duration::from_secs(60));
+    d.wait_line(
+        &format!("run {run} (b) ended; removed"),
+        Duration::from_secs(60),
+    );
     assert_eq!(files_of(d.pid()), Vec::<String>::new(), "daemon files left");
-    assert_eq!(children_of(d.pid()), Vec::<u32>::new(), "daemon agents left");
+    assert_eq!(
+        children_of(d.pid()),
+        Vec::<u32>::new(),
+        "daemon agents left"
+    );
     let lp = run.split('-').nth(1).unwrap().parse::<u32>().unwrap();
     assert_eq!(files_of(lp), Vec::<String>::new(), "launcher files left");
     assert!(alive(d.pid()), "the daemon serves on");
@@ -352,8 +368,10 @@ fn a_daemon_refuses_a_run_of_another_protocol_version() {
     let e = rep.result().expect_err("a refusal");
     let text = String::from_utf8_lossy(&e.payload().to_bytes()).to_string();
     assert!(
-        text.contains(&format!("speaks protocol version {}", msgs::ipc::PROTOCOL_VERSION))
-            && text.contains("the run version 3"),
+        text.contains(&format!(
+            "speaks protocol version {}",
+            msgs::ipc::PROTOCOL_VERSION
+        )) && text.contains("the run version 3"),
         "{text}"
     );
     let _ = z.close().wait();
@@ -390,7 +408,10 @@ fn a_host_killed_mid_run_is_recorded_and_the_run_completes() {
     let _ = d.wait(Duration::from_secs(30));
     let st = l.wait(HANG);
     let err = l.text();
-    assert!(st.success(), "the run must complete without its host ({st}): {err}");
+    assert!(
+        st.success(),
+        "the run must complete without its host ({st}): {err}"
+    );
     let s = summary(&out);
     let lost: Vec<&serde_json::Value> = s["faults"]
         .as_array()
@@ -408,11 +429,18 @@ fn a_host_killed_mid_run_is_recorded_and_the_run_completes() {
     while agents.iter().any(|&a| alive(a)) && t0.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(agents.iter().all(|&a| !alive(a)), "agents of the killed daemon left");
+    assert!(
+        agents.iter().all(|&a| !alive(a)),
+        "agents of the killed daemon left"
+    );
     // A new daemon removes the files the killed one left.
     let had = files_of(old);
     let d2 = daemon(free_port());
-    assert_eq!(files_of(old), Vec::<String>::new(), "left by {old}: {had:?}");
+    assert_eq!(
+        files_of(old),
+        Vec::<String>::new(),
+        "left by {old}: {had:?}"
+    );
     drop(d2);
     drop(d);
     let _ = fs::remove_dir_all(&dir);
@@ -526,10 +554,9 @@ impl Proxy {
                         let b = std::net::TcpStream::connect(&to).expect("proxy connect");
                         a.set_nodelay(true).unwrap();
                         b.set_nodelay(true).unwrap();
-                        for (from, into) in [
-                            (a.try_clone().unwrap(), b.try_clone().unwrap()),
-                            (b, a),
-                        ] {
+                        for (from, into) in
+                            [(a.try_clone().unwrap(), b.try_clone().unwrap()), (b, a)]
+                        {
                             let (c3, s3) = (c2.clone(), s2.clone());
                             std::thread::spawn(move || pump(from, into, delay, c3, s3));
                         }
@@ -572,18 +599,25 @@ fn pump(
         }
     });
     let mut buf = vec![0u8; 1 << 16];
-    from.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    from.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
     while !stop.load(Ordering::SeqCst) {
         match from.read(&mut buf) {
             Ok(0) => return,
             Ok(k) => {
                 if !cut.load(Ordering::SeqCst)
-                    && tx.send((Instant::now() + delay, buf[..k].to_vec())).is_err()
+                    && tx
+                        .send((Instant::now() + delay, buf[..k].to_vec()))
+                        .is_err()
                 {
                     return;
                 }
             }
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
             Err(_) => return,
         }
     }
@@ -622,18 +656,27 @@ fn over_network_namespaces_with_delay_truth_is_byte_identical() {
     let hosts = dir.join("hosts.toml");
     fs::write(
         &hosts,
-        format!("[[host]]\nname = \"b\"\nconnect = \"tcp/{}:7448\"\nsatellites = [3, 5]\n", n.ip_a),
+        format!(
+            "[[host]]\nname = \"b\"\nconnect = \"tcp/{}:7448\"\nsatellites = [3, 5]\n",
+            n.ip_a
+        ),
     )
     .unwrap();
     let (a, b) = (dir.join("inproc"), dir.join("hosts"));
-    assert!(run_cmd(&a, &SMALL, &["--in-process"]).status().unwrap().success());
+    assert!(run_cmd(&a, &SMALL, &["--in-process"])
+        .status()
+        .unwrap()
+        .success());
     let mut c = Command::new("ip");
     c.args(["netns", "exec", &n.a]).arg(skywriter());
     c.args(run_cmd(&b, &SMALL, &["--hosts", hosts.to_str().unwrap()]).get_args());
     let mut l = Proc::spawn(c);
     let st = l.wait(HANG);
     let err = l.text();
-    assert!(st.success(), "the run across namespaces failed ({st}): {err}");
+    assert!(
+        st.success(),
+        "the run across namespaces failed ({st}): {err}"
+    );
     let s = summary(&b);
     assert_eq!(s["missed_commands"], 0);
     assert!(
@@ -649,8 +692,7 @@ fn over_network_namespaces_with_delay_truth_is_byte_identical() {
 /// side ends its part by itself (the launcher's token gone) and removes its files.
 #[test]
 fn a_link_cut_mid_run_is_recorded_and_both_sides_clean_up() {
-    let Some(n) = netns_or_skip("a_link_cut_mid_run_is_recorded_and_both_sides_clean_up")
-    else {
+    let Some(n) = netns_or_skip("a_link_cut_mid_run_is_recorded_and_both_sides_clean_up") else {
         return;
     };
     let port = 7447;
@@ -665,7 +707,10 @@ fn a_link_cut_mid_run_is_recorded_and_both_sides_clean_up() {
     let hosts = dir.join("hosts.toml");
     fs::write(
         &hosts,
-        format!("[[host]]\nname = \"b\"\nconnect = \"tcp/{}:7448\"\nsatellites = [4, 5]\n", n.ip_a),
+        format!(
+            "[[host]]\nname = \"b\"\nconnect = \"tcp/{}:7448\"\nsatellites = [4, 5]\n",
+            n.ip_a
+        ),
     )
     .unwrap();
     let out = dir.join("run");
@@ -678,14 +723,24 @@ fn a_link_cut_mid_run_is_recorded_and_both_sides_clean_up() {
     ];
     let mut c = Command::new("ip");
     c.args(["netns", "exec", &n.a]).arg(skywriter());
-    c.args(run_cmd(&out, &set, &["--hosts", hosts.to_str().unwrap(), "--pace", "20"]).get_args());
+    c.args(
+        run_cmd(
+            &out,
+            &set,
+            &["--hosts", hosts.to_str().unwrap(), "--pace", "20"],
+        )
+        .get_args(),
+    );
     let mut l = Proc::spawn(c);
     d.wait_line("agents connected as", HANG);
     std::thread::sleep(Duration::from_secs(2));
     p.cut.store(true, Ordering::SeqCst);
     let st = l.wait(HANG);
     let err = l.text();
-    assert!(st.success(), "the run must complete without its host ({st}): {err}");
+    assert!(
+        st.success(),
+        "the run must complete without its host ({st}): {err}"
+    );
     let s = summary(&out);
     let lost = s["faults"]
         .as_array()
