@@ -426,8 +426,10 @@ fn host_in(
                     Err(f) => count(l, f, &key),
                 }
             }
-            // Our own puts to this host (local agents' heartbeats) are not echoed by
-            // Zenoh; anything else of this run on this link is out of place.
+            // Zenoh also delivers this session's own puts (the estimates rows for the
+            // host, the local agents' heartbeats): not foreign, not counted.
+            Ok(Key::Est(h)) if h == l.name => {}
+            Ok(Key::Cmd(k)) if !links.iter().any(|o| (o.first..=o.last).contains(&k)) => {}
             Ok(_) => count(l, Foreign::Key, &key),
             Err(f) => count(l, f, &key),
         }
