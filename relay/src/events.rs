@@ -2,8 +2,16 @@
 //! for "a sample was sent" on a service, and tell a service's readers that one was.
 //! Everything else of the relay handles samples only, so a change of the wake-up
 //! mechanism touches this module alone.
+//!
+//! The world and the agents sleep on the run's wake-up words ([`msgs::wake`],
+//! docs/ipc.md "Waking the world and the agents"), not on these events: a relay that
+//! stands in for remote agents bumps the commands' arrival count after each command it
+//! publishes, and one that stands in for the world bumps the step word after each
+//! estimates sample it republishes — exactly what local processes do. It still
+//! notifies the iceoryx2 event too, for outside listeners.
 
 use msgs::ipc::{self, Ipc, RunId, EV_DATA, EV_HELLO};
+use msgs::wake::Wake;
 use std::time::Duration;
 
 /// Waits on one event service of a run.
@@ -75,6 +83,9 @@ pub struct Teller {
     notifier: ipc::IpcNotifier,
     _more: Vec<ipc::IpcNotifier>,
     _svc: ipc::EventService,
+    /// The run's wake-up words and which one a sample of this service moves.
+    wake: Wake,
+    commands: bool,
 }
 
 impl Teller {
@@ -110,11 +121,19 @@ impl Teller {
             notifier,
             _more: v,
             _svc: svc,
+            wake: Wake::open(run)?,
+            commands: what == "commands",
         })
     }
 
-    /// "A sample was just sent."
+    /// "A sample was just sent": a command counts as an arrival for the world; an
+    /// estimates sample moves the agents' step word.
     pub fn data(&self) -> Result<(), String> {
+        if self.commands {
+            self.wake.command_sent();
+        } else {
+            self.wake.publish_step();
+        }
         self.notifier
             .notify()
             .map(|_| ())
