@@ -386,27 +386,19 @@ function drawLegend() {
   l.appendChild(s);
 }
 
-// While the run goes on, the clock and the sky are drawn at most every SKY_MS (the
-// world sends 20 frames a second; the eye needs no more than 10), the plots at most
-// every PLOT_MS (they change little between two frames): a browser on the machine of
-// the run takes its processors from the run. A replay, a finished run and a hidden page
-// (no animation frames) are drawn as they come.
-const SKY_MS = 100, PLOT_MS = 250;
-let dirty = false, lastSky = -Infinity, skyTimer = null, lastPlots = -Infinity, plotTimer = null;
+// The clock and the sky are drawn at the frame rate, the plots at most every PLOT_MS
+// while the run goes on (they change little between two frames, and a browser on the
+// machine of the run takes its processors from the run).
+const PLOT_MS = 250;
+let dirty = false, lastPlots = -Infinity, plotTimer = null;
 function draw() {
   if (dirty) return;
   dirty = true;
   requestAnimationFrame(() => {
     dirty = false;
-    const now = performance.now();
-    const live = !S.replay && !S.status.finished;
-    if (live && now - lastSky < SKY_MS) {
-      if (!skyTimer) skyTimer = setTimeout(() => { skyTimer = null; draw(); }, SKY_MS - (now - lastSky));
-      return;
-    }
-    lastSky = now;
     drawHeader(); drawSky(); drawLegend(); showSelected();
-    if (!live || now - lastPlots >= PLOT_MS) {
+    const now = performance.now();
+    if (S.replay || S.status.finished || now - lastPlots >= PLOT_MS) {
       lastPlots = now;
       drawErrors(); drawAltitude(); drawLatency(); drawFaults();
     } else if (!plotTimer) {
