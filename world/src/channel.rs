@@ -429,9 +429,9 @@ mod tests {
             let same: Vec<bool> = (0..20).map(|_| rng.random::<f64>() < 0.6).collect();
             for _ in 0..6 {
                 let mut row: Vec<Packet> = Vec::new();
-                for sat in 0..20 {
+                for (sat, &always) in same.iter().enumerate() {
                     let draw = rng.random::<f64>() < 0.6;
-                    if (case % 3 == 1 && same[sat]) || (case % 3 != 1 && draw) {
+                    if (case % 3 == 1 && always) || (case % 3 != 1 && draw) {
                         let sent = rng.random_range(0..50);
                         row.push(Packet { sat, rel, sent });
                     }
