@@ -1,4 +1,4 @@
-//! Which satellite takes which pixel (DESIGN §3, open point). The thesis's fixed order
+//! Which satellite takes which pixel (docs/design.md, Image and reference trajectories). The thesis's fixed order
 //! (satellite k → pixel k, in glyph drawing order) is the baseline; the improvement
 //! here assigns pixels to minimize the summed squared distance between where each
 //! satellite will be when deployment ends and where its pixel's reference is then.
