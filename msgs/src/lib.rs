@@ -2,6 +2,7 @@
 //! (`scenario`), the per-step estimate and command (`types`), and (for the processes
 //! mode) the iceoryx2 payload types and service names.
 
+pub mod exe;
 pub mod files;
 pub mod frame;
 pub mod hosts;

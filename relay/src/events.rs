@@ -53,17 +53,10 @@ impl Waiter {
         ports: &[String],
     ) -> Result<Self, String> {
         let svc = ipc::event_service(node, run, what, n)?;
-        let mut v = ports
-            .iter()
-            .map(|p| ipc::listener(&svc, p))
-            .collect::<Result<Vec<_>, _>>()?;
-        if v.is_empty() {
-            return Err("a waiter needs a port".into());
-        }
-        let listener = v.remove(0);
+        let (listener, more) = first_and_rest(ports, |p| ipc::listener(&svc, p), "waiter")?;
         Ok(Self {
             listener,
-            _more: v,
+            _more: more,
             _svc: svc,
         })
     }
@@ -76,6 +69,24 @@ impl Waiter {
             Err(e) => Err(format!("waiting for events: {e:?}")),
         }
     }
+}
+
+/// The ports named `ports` (at least one), made by `make`: the first, which is used,
+/// and the others, which only have to exist.
+fn first_and_rest<T>(
+    ports: &[String],
+    make: impl Fn(&str) -> Result<T, String>,
+    who: &str,
+) -> Result<(T, Vec<T>), String> {
+    let mut v = ports
+        .iter()
+        .map(|p| make(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    if v.is_empty() {
+        return Err(format!("a {who} needs a port"));
+    }
+    let first = v.remove(0);
+    Ok((first, v))
 }
 
 /// Notifies one event service of a run.
@@ -109,17 +120,10 @@ impl Teller {
         ports: &[String],
     ) -> Result<Self, String> {
         let svc = ipc::event_service(node, run, what, n)?;
-        let mut v = ports
-            .iter()
-            .map(|p| ipc::notifier(&svc, p))
-            .collect::<Result<Vec<_>, _>>()?;
-        if v.is_empty() {
-            return Err("a teller needs a port".into());
-        }
-        let notifier = v.remove(0);
+        let (notifier, more) = first_and_rest(ports, |p| ipc::notifier(&svc, p), "teller")?;
         Ok(Self {
             notifier,
-            _more: v,
+            _more: more,
             _svc: svc,
             wake: Wake::open(run)?,
             commands: what == "commands",

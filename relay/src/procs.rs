@@ -2,7 +2,6 @@
 //! that the kernel kills when its starter goes, ending children, and the process's
 //! own end on SIGTERM/SIGINT (a flag the loops look at).
 
-use std::path::PathBuf;
 use std::process::{Child, Command};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -27,29 +26,7 @@ pub fn stopping() -> bool {
     STOP.load(Ordering::SeqCst)
 }
 
-/// A sibling executable: next to this one (or one directory up, for test binaries),
-/// else on PATH.
-pub fn find_exe(name: &str) -> Result<PathBuf, String> {
-    if let Ok(me) = std::env::current_exe() {
-        for dir in me.ancestors().skip(1).take(2) {
-            let p = dir.join(name);
-            if p.is_file() {
-                return Ok(p);
-            }
-        }
-    }
-    if let Some(path) = std::env::var_os("PATH") {
-        for dir in std::env::split_paths(&path) {
-            let p = dir.join(name);
-            if p.is_file() {
-                return Ok(p);
-            }
-        }
-    }
-    Err(format!(
-        "cannot find {name} next to this executable nor on PATH (cargo build --release -p launcher)"
-    ))
-}
+pub use msgs::exe::find_exe;
 
 /// Starts `cmd` in a process group of its own, killed by the kernel (SIGKILL) when
 /// the thread that starts it ends (PR_SET_PDEATHSIG), as the launcher does.
