@@ -241,7 +241,13 @@ impl Controller {
     pub fn command(&mut self, heard: &Estimate) -> Command {
         self.memory.hear(heard, self.sat, self.cfg.link_age_s);
         self.memory.expire(heard.t);
-        let known = self.memory.estimate(heard);
+        // With everything held heard just now (the thesis's perfect links) the estimate
+        // over the held peers is `heard` itself: no copy.
+        let known = if self.memory.is_exactly(heard) {
+            std::borrow::Cow::Borrowed(heard)
+        } else {
+            std::borrow::Cow::Owned(self.memory.estimate(heard))
+        };
         let cmd = self.command_flying(&known);
         crate::show::overlay(self, &known, cmd)
     }

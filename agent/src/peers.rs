@@ -61,16 +61,24 @@ impl PeerMemory {
             t_s,
         };
         let newer = |held: &Heard| held.t_s <= t_s;
-        // The common case: the same peers as held, in the same (ascending) order.
-        if incoming().count() == self.heard.len()
-            && incoming().zip(&self.heard).all(|(p, h)| p.sat == h.sat)
-        {
-            for (p, h) in incoming().zip(self.heard.iter_mut()) {
+        // The common case: the same peers as held, in the same (ascending) order — one
+        // pass. (A peer held is never `own` nor ≥ n, so a row that matches it passes the
+        // filter.) Should the row differ part-way, the entries already stored are stored
+        // again by the general path below, with the same result.
+        if est.peers.len() == self.heard.len() {
+            let mut same = 0;
+            for (p, h) in est.peers.iter().zip(self.heard.iter_mut()) {
+                if p.sat != h.sat {
+                    break;
+                }
                 if newer(h) {
                     *h = heard(p);
                 }
+                same += 1;
             }
-            return;
+            if same == self.heard.len() {
+                return;
+            }
         }
         let ascending = incoming()
             .zip(incoming().skip(1))
@@ -120,6 +128,18 @@ impl PeerMemory {
             let limit = self.timeout_s;
             self.heard.retain(|h| t_s - h.t_s <= limit);
         }
+    }
+
+    /// Whether [`PeerMemory::estimate`] of `est` is `est` itself: the peers held are
+    /// exactly those of `est`, in its order, each heard at `est.t` (so from `est`: a
+    /// state of the same time replaces the one held).
+    pub fn is_exactly(&self, est: &Estimate) -> bool {
+        self.heard.len() == est.peers.len()
+            && self
+                .heard
+                .iter()
+                .zip(&est.peers)
+                .all(|(h, p)| h.sat == p.sat && h.t_s == est.t)
     }
 
     /// `est` with its peers replaced by every peer held, each carried to `est.t`:
@@ -245,6 +265,7 @@ mod tests {
     fn hearing_keeps_each_peers_newest_state_whatever_the_row() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut exact = 0;
         for case in 0..300 {
             let (own, n) = (rng.random_range(0..12), 12);
             let mut m = PeerMemory::new(n, 0.0);
@@ -287,7 +308,13 @@ mod tests {
                     }
                 }
                 assert_eq!(m.heard(), &reference[..], "case {case}, round {round}");
+                // The controller's shortcut: `est` itself only when that is the estimate.
+                if m.is_exactly(&e) {
+                    assert_eq!(m.estimate(&e), e, "case {case}, round {round}");
+                    exact += 1;
+                }
             }
         }
+        assert!(exact >= 10, "the shortcut was taken {exact} times");
     }
 }

@@ -233,7 +233,7 @@ pub fn run_hooked(
 }
 
 /// This step's commands: each separated satellite whose agent is `active` gets its
-/// estimate (`Simulation::estimate_of`, exactly what the world process publishes; call
+/// estimate (`Simulation::estimate_ref`, exactly what the world process publishes; call
 /// `Simulation::prepare_estimates` first) and answers, one task per agent.
 pub fn step_commands(
     sim: &Simulation,
@@ -246,7 +246,7 @@ pub fn step_commands(
         if !sim.in_swarm(i) || !active.get(i).copied().unwrap_or(true) {
             return None;
         }
-        Some(a.command(&sim.estimate_of(i)?))
+        Some(a.command(sim.estimate_ref(i)?))
     };
     if threads <= 1 {
         return agents.iter_mut().enumerate().map(one).collect();

@@ -448,6 +448,8 @@ fn part(
     let mut dropped = Dropped::default();
     let mut ended = false;
     let mut bridge_seen = false;
+    let mut bridge_gone = false;
+    let mut t_gone: Option<Instant> = None;
     let t_loop = Instant::now();
     let mut relayed = 0u64;
     let why = loop {
@@ -498,7 +500,12 @@ fn part(
                 eprintln!("skywriter host: run {} ({}): {line}: {a}", p.run, p.host);
                 let _ = q.reply(q.key_expr().clone(), a).wait();
             }
-            Some(Msg::BridgeGone) => break "the launcher's end of the link is gone".into(),
+            // After the END rows the launcher may go before the agents have seen them:
+            // its going then ends nothing early (the agents end by themselves).
+            Some(Msg::BridgeGone) if !ended => {
+                break "the launcher's end of the link is gone".into()
+            }
+            Some(Msg::BridgeGone) => bridge_gone = true,
             Some(Msg::BridgeSeen) => bridge_seen = true,
             None => {}
         }
@@ -513,6 +520,9 @@ fn part(
             }
         }
         let running = p.agents.iter().filter(|c| c.is_some()).count();
+        if bridge_gone && running > 0 && t_gone.get_or_insert_with(Instant::now).elapsed() > GRACE {
+            break "the run is over (agents ended by the daemon)".into();
+        }
         if running == 0 && (ended || p.killed.iter().all(|k| !k)) {
             break if ended {
                 "the run is over".into()

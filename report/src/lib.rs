@@ -902,7 +902,7 @@ mod tests {
                     if !sim.in_swarm(i) || !active[i] {
                         return None;
                     }
-                    Some(a.command(&sim.estimate_of(i)?))
+                    Some(a.command(sim.estimate_ref(i)?))
                 })
                 .collect();
             sim.apply(&cmds);

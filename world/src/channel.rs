@@ -5,30 +5,24 @@
 //! consequences in step order, so it is deterministic by construction.
 
 use crate::links::{self, blocked_at};
-use model::frames::{Cartesian, Relative};
+use model::frames::Cartesian;
 use msgs::links::{LinkBlock, LinkWindow, Links};
 use msgs::{Estimate, Peer};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::VecDeque;
 
-/// One packet: the state of satellite `sat` relative to the receiver, in the receiver's
-/// orbital frame, as measured at control step `sent`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Packet {
-    pub sat: usize,
-    pub rel: Relative,
-    pub sent: u64,
-}
-
 /// What one receiver sends and gets at one step, computed by the world independently
 /// for each receiver ([`crate::Simulation::prepare_estimates`]).
 #[derive(Clone, Debug, Default)]
 pub struct Outgoing {
-    /// The senders it tracks (links of the communication graph), ascending.
+    /// The senders it tracks (links of the communication graph), ascending; left empty
+    /// when everyone hears everyone ([`Channel::all_hear_all`]: the graph is known).
     pub tracked: Vec<usize>,
-    /// The packets sent to it this step that were not lost, ascending by sender.
-    pub packets: Vec<Packet>,
+    /// The packets sent to it this step that were not lost, ascending by sender: each
+    /// the sender's state relative to the receiver, in the receiver's orbital frame, as
+    /// measured at this step.
+    pub packets: Vec<Peer>,
     /// Packets of tracked senders that broadcast this step (sent), and of those lost.
     pub sent: u64,
     pub lost: u64,
@@ -82,8 +76,9 @@ pub struct Channel {
     pub prepared: Option<u64>,
     /// Which satellites were separated at the prepared step (liveness of the next).
     separated_prev: Vec<bool>,
-    /// Packets in flight, by arrival step (front: the next to arrive).
-    in_flight: VecDeque<(u64, Vec<Vec<Packet>>)>,
+    /// Packets in flight, by arrival step (front: the next to arrive): (arrival step,
+    /// the step they were measured at, one row per receiver).
+    in_flight: VecDeque<(u64, u64, Vec<Vec<Peer>>)>,
     /// Agent i's estimate of the prepared step (None before separation).
     pub current: Vec<Option<Estimate>>,
     /// Per receiver: (sender, step its newest delivered state was measured), ascending.
@@ -150,6 +145,13 @@ impl Channel {
             .collect()
     }
 
+    /// Whether every live satellite hears every other one, perfectly, at every step:
+    /// the thesis's channel (`[links]` perfect) with no link fault ever added. Then the
+    /// communication graph is complete on the live satellites and is not built.
+    pub fn all_hear_all(&self) -> bool {
+        self.cfg.is_perfect() && self.windows.is_empty()
+    }
+
     /// Whether a link is blocked at `step` by an open window.
     pub fn blocked(&self, step: u64, a: usize, b: usize) -> bool {
         blocked_at(&self.windows, step, a, b)
@@ -212,7 +214,7 @@ impl Channel {
             ..Default::default()
         };
         let mut tracked: Vec<Vec<usize>> = Vec::with_capacity(n);
-        let mut sending: Vec<Vec<Packet>> = Vec::with_capacity(n);
+        let mut sending: Vec<Vec<Peer>> = Vec::with_capacity(n);
         let mut own: Vec<Option<Cartesian>> = Vec::with_capacity(n);
         for o in out {
             rec.sent += o.sent;
@@ -222,28 +224,35 @@ impl Channel {
             own.push(o.own);
         }
         let arrive = step + self.cfg.latency_steps as u64;
-        self.in_flight.push_back((arrive, sending));
-        let mut arriving: Vec<Vec<Packet>> = vec![Vec::new(); n];
-        while self.in_flight.front().is_some_and(|(a, _)| *a <= step) {
-            if let Some((a, rows)) = self.in_flight.pop_front() {
+        self.in_flight.push_back((arrive, step, sending));
+        let mut arriving: Vec<Vec<Peer>> = vec![Vec::new(); n];
+        let mut measured = step;
+        while self.in_flight.front().is_some_and(|(a, _, _)| *a <= step) {
+            if let Some((a, sent, rows)) = self.in_flight.pop_front() {
                 if a == step {
                     arriving = rows;
+                    measured = sent;
                 }
             }
         }
         // A packet travels only if its link is open when it arrives, too.
         for (i, row) in arriving.iter_mut().enumerate() {
+            if self.windows.is_empty() {
+                break;
+            }
             let before = row.len();
             row.retain(|p| !blocked_at(&self.windows, step, i, p.sat));
             rec.blocked += (before - row.len()) as u64;
         }
         // What each satellite has heard so far.
+        let oldest = max_age_steps(self.timeout_s, self.step_s);
         for (i, row) in arriving.iter().enumerate() {
             let k = &mut self.known[i];
-            merge_newest(k, row);
-            if self.timeout_s > 0.0 {
-                let (t, dt) = (self.timeout_s, self.step_s);
-                k.retain(|e| (step - e.1.min(step)) as f64 * dt <= t);
+            merge_newest(k, row, measured);
+            if let Some(a) = oldest {
+                if k.iter().any(|e| step - e.1.min(step) > a) {
+                    k.retain(|e| step - e.1.min(step) <= a);
+                }
             }
         }
         let heard: Vec<usize> = arriving.iter().map(Vec::len).collect();
@@ -257,36 +266,47 @@ impl Channel {
                     t: t_s,
                     sat: i,
                     own: o,
-                    peers: row
-                        .into_iter()
-                        .map(|p| Peer {
-                            sat: p.sat,
-                            rel: p.rel,
-                        })
-                        .collect(),
+                    peers: row,
                 })
             })
             .collect();
         // Metrics over the nodes (separated satellites whose agent commands).
-        let (labels, count, largest) = links::components(alive, &tracked);
         let nodes: Vec<usize> = (0..n).filter(|k| alive[*k]).collect();
+        let (labels, count, largest, degrees) = if self.all_hear_all() {
+            // The complete graph on the nodes: what `links::components` would find.
+            let label = alive
+                .iter()
+                .map(|&a| if a { 0 } else { usize::MAX })
+                .collect();
+            let m = nodes.len();
+            (label, usize::from(m > 0), m, m * m.saturating_sub(1))
+        } else {
+            let (l, c, big) = links::components(alive, &tracked);
+            (
+                l,
+                c,
+                big,
+                nodes.iter().map(|k| tracked[*k].len()).sum::<usize>(),
+            )
+        };
         let m = nodes.len().max(1) as f64;
         rec.nodes = nodes.len();
         rec.components = count;
         rec.largest = largest;
-        rec.degree_mean = nodes.iter().map(|k| tracked[*k].len()).sum::<usize>() as f64 / m;
+        rec.degree_mean = degrees as f64 / m;
         rec.heard_mean = nodes.iter().map(|k| heard[*k]).sum::<usize>() as f64 / m;
-        let (mut known_n, mut age_sum) = (0usize, 0.0);
+        // Ages summed in steps (integers, exact), then in seconds.
+        let (mut known_n, mut age_steps) = (0usize, 0u64);
         for &k in &nodes {
             known_n += self.known[k].len();
-            age_sum += self.known[k]
+            age_steps += self.known[k]
                 .iter()
-                .map(|e| (step - e.1.min(step)) as f64 * self.step_s)
-                .sum::<f64>();
+                .map(|e| step - e.1.min(step))
+                .sum::<u64>();
         }
         rec.known_mean = known_n as f64 / m;
         rec.age_mean_s = if known_n > 0 {
-            age_sum / known_n as f64
+            age_steps as f64 * self.step_s / known_n as f64
         } else {
             0.0
         };
@@ -359,24 +379,42 @@ impl Channel {
     }
 }
 
-/// Merges the packets of `row` into `known` (both ascending by sender): each sender's
-/// newest measurement step is kept. Linear in both lengths when `row` is ascending
-/// (as the world builds it); any order is still merged correctly.
-fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Packet]) {
+/// The largest age in steps a, with a · `step_s` ≤ `timeout_s`, that information may
+/// reach and still count (`None`: it never expires, `timeout_s` ≤ 0). An integer, so
+/// the per-entry test is one comparison; exactly the test a · step_s ≤ timeout_s in
+/// floating point (a ↦ a · step_s is monotone).
+fn max_age_steps(timeout_s: f64, step_s: f64) -> Option<u64> {
+    if timeout_s <= 0.0 || step_s <= 0.0 {
+        return None;
+    }
+    let mut a = (timeout_s / step_s).floor().max(0.0) as u64;
+    while a > 0 && a as f64 * step_s > timeout_s {
+        a -= 1;
+    }
+    while ((a + 1) as f64) * step_s <= timeout_s {
+        a += 1;
+    }
+    Some(a)
+}
+
+/// Merges the packets of `row`, all measured at step `sent`, into `known` (ascending by
+/// sender): each sender's newest measurement step is kept. Linear in both lengths when
+/// `row` is ascending (as the world builds it); any order is still merged correctly.
+fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) {
     let ascending = row.windows(2).all(|w| w[0].sat < w[1].sat);
     if !ascending {
         for p in row {
             match known.binary_search_by_key(&p.sat, |e| e.0) {
-                Ok(x) => known[x].1 = known[x].1.max(p.sent),
-                Err(x) => known.insert(x, (p.sat, p.sent)),
+                Ok(x) => known[x].1 = known[x].1.max(sent),
+                Err(x) => known.insert(x, (p.sat, sent)),
             }
         }
         return;
     }
     if known.len() == row.len() && known.iter().zip(row).all(|(k, p)| k.0 == p.sat) {
         // The common case: the same senders as before.
-        for (k, p) in known.iter_mut().zip(row) {
-            k.1 = k.1.max(p.sent);
+        for k in known.iter_mut() {
+            k.1 = k.1.max(sent);
         }
         return;
     }
@@ -385,7 +423,7 @@ fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Packet]) {
     loop {
         match (a.peek(), b.peek()) {
             (Some(k), Some(p)) if k.0 == p.sat => {
-                merged.push((k.0, k.1.max(p.sent)));
+                merged.push((k.0, k.1.max(sent)));
                 a.next();
                 b.next();
             }
@@ -394,7 +432,7 @@ fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Packet]) {
                 a.next();
             }
             (_, Some(p)) => {
-                merged.push((p.sat, p.sent));
+                merged.push((p.sat, sent));
                 b.next();
             }
             (Some(k), None) => {
@@ -410,7 +448,32 @@ fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Packet]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use model::frames::Relative;
     use rand::{Rng, SeedableRng};
+
+    /// The integer age limit is exactly the floating-point test it replaces.
+    #[test]
+    fn the_age_limit_in_steps_is_the_test_in_seconds() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..2000 {
+            let dt: f64 = [60.0, 0.1, 1.0 / 3.0, 7.7][rng.random_range(0..4)];
+            let t: f64 = match rng.random_range(0..3) {
+                0 => rng.random_range(1..40) as f64 * dt,
+                1 => rng.random::<f64>() * 3000.0,
+                _ => 0.0,
+            };
+            let limit = max_age_steps(t, dt);
+            assert_eq!(limit.is_none(), t <= 0.0);
+            for a in 0..200u64 {
+                let counts = a as f64 * dt <= t;
+                assert_eq!(
+                    limit.is_some_and(|m| a <= m),
+                    counts && t > 0.0,
+                    "t {t} dt {dt} a {a}"
+                );
+            }
+        }
+    }
 
     /// The merge equals inserting each packet by binary search (the definition: each
     /// sender once, ascending, with its newest measurement step), for ascending rows,
@@ -428,12 +491,13 @@ mod tests {
             // A third of the cases hear the same senders every time (the fast path).
             let same: Vec<bool> = (0..20).map(|_| rng.random::<f64>() < 0.6).collect();
             for _ in 0..6 {
-                let mut row: Vec<Packet> = Vec::new();
+                // One row's packets are measured at one step; rows may come late.
+                let sent = rng.random_range(0..50);
+                let mut row: Vec<Peer> = Vec::new();
                 for (sat, &always) in same.iter().enumerate() {
                     let draw = rng.random::<f64>() < 0.6;
                     if (case % 3 == 1 && always) || (case % 3 != 1 && draw) {
-                        let sent = rng.random_range(0..50);
-                        row.push(Packet { sat, rel, sent });
+                        row.push(Peer { sat, rel });
                     }
                 }
                 if case % 3 == 0 {
@@ -443,11 +507,11 @@ mod tests {
                         row.swap(x, rng.random_range(0..m));
                     }
                 }
-                merge_newest(&mut known, &row);
+                merge_newest(&mut known, &row, sent);
                 for p in &row {
                     match reference.binary_search_by_key(&p.sat, |e| e.0) {
-                        Ok(x) => reference[x].1 = reference[x].1.max(p.sent),
-                        Err(x) => reference.insert(x, (p.sat, p.sent)),
+                        Ok(x) => reference[x].1 = reference[x].1.max(sent),
+                        Err(x) => reference.insert(x, (p.sat, sent)),
                     }
                 }
                 assert_eq!(known, reference, "case {case}");

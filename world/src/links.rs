@@ -33,9 +33,13 @@ pub fn tracked(
     let heard = |j: usize| j != i && alive.get(j).copied().unwrap_or(false) && !blocked(i, j);
     if !reach.is_finite() && k == 0 {
         // Everyone in reach and no cap: no distance is needed.
-        return (0..pos.len())
-            .filter(|&j| pos[j].is_some() && heard(j))
-            .collect();
+        let mut all = Vec::with_capacity(pos.len());
+        for (j, p) in pos.iter().enumerate() {
+            if p.is_some() && heard(j) {
+                all.push(j);
+            }
+        }
+        return all;
     }
     let mut near: Vec<(usize, f64)> = Vec::with_capacity(pos.len());
     for (j, p) in pos.iter().enumerate() {
@@ -58,7 +62,11 @@ pub fn tracked(
 /// Whether satellite `j` broadcasts its state at `step`: every `period` steps, at the
 /// steps k ≡ j (mod period), so that the broadcasts of a swarm are spread evenly.
 pub fn broadcasts(j: usize, step: u64, period: u32) -> bool {
-    let p = period.max(1) as u64;
+    // Every step: no division (this is asked once per link and step).
+    if period <= 1 {
+        return true;
+    }
+    let p = period as u64;
     step % p == j as u64 % p
 }
 
@@ -97,6 +105,20 @@ pub fn blocked_at(windows: &[LinkWindow], step: u64, a: usize, b: usize) -> bool
 /// the component label of each node (`usize::MAX` for the others), the number of
 /// components and the size of the largest.
 pub fn components(nodes: &[bool], adj: &[Vec<usize>]) -> (Vec<usize>, usize, usize) {
+    if let Some(m) = complete(nodes, adj) {
+        // Everyone hears everyone (the thesis's links): one component, found in one
+        // pass over the lists instead of a union per edge.
+        let label = nodes
+            .iter()
+            .map(|&x| if x { 0 } else { usize::MAX })
+            .collect();
+        return (label, usize::from(m > 0), m);
+    }
+    components_by_union(nodes, adj)
+}
+
+/// [`components`] by union–find over every edge (any graph).
+fn components_by_union(nodes: &[bool], adj: &[Vec<usize>]) -> (Vec<usize>, usize, usize) {
     let n = nodes.len();
     let mut parent: Vec<usize> = (0..n).collect();
     fn root(p: &mut [usize], mut x: usize) -> usize {
@@ -136,6 +158,30 @@ pub fn components(nodes: &[bool], adj: &[Vec<usize>]) -> (Vec<usize>, usize, usi
     }
     let largest = size.iter().copied().max().unwrap_or(0);
     (label, size.len(), largest)
+}
+
+/// `Some(m)` when the graph on the m nodes is complete: every node's list holds every
+/// other node once (ascending, as [`tracked`] gives them); `None` otherwise (or when the
+/// lists are not in that form: the general path decides).
+fn complete(nodes: &[bool], adj: &[Vec<usize>]) -> Option<usize> {
+    let m = nodes.iter().filter(|x| **x).count();
+    let n = nodes.len();
+    for (i, list) in adj.iter().enumerate().take(n) {
+        if !nodes[i] {
+            continue;
+        }
+        if list.len() + 1 != m {
+            return None;
+        }
+        let mut prev: Option<usize> = None;
+        for &j in list {
+            if j >= n || !nodes[j] || j == i || prev.is_some_and(|p| p >= j) {
+                return None;
+            }
+            prev = Some(j);
+        }
+    }
+    (adj.len() >= n || m <= 1).then_some(m)
 }
 
 #[cfg(test)]
@@ -317,6 +363,54 @@ mod tests {
             uniform(5, 1, 3, 2),
             "direction matters"
         );
+    }
+
+    /// The one-pass answer for a complete graph equals union–find's, and every graph
+    /// that is not complete (an edge missing, a list repeating or naming a dead node)
+    /// goes to union–find.
+    #[test]
+    fn complete_graphs_take_the_short_path_with_the_same_answer() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        use rand::{Rng, SeedableRng};
+        for case in 0..500 {
+            let n = rng.random_range(0..12);
+            let nodes: Vec<bool> = (0..n).map(|_| rng.random::<f64>() < 0.8).collect();
+            let mut adj: Vec<Vec<usize>> = (0..n)
+                .map(|i| (0..n).filter(|&j| j != i && nodes[j]).collect())
+                .collect();
+            let m = nodes.iter().filter(|x| **x).count();
+            assert_eq!(complete(&nodes, &adj), Some(m), "case {case}");
+            let live: Vec<usize> = (0..n).filter(|&i| nodes[i]).collect();
+            if case % 2 == 1 && m >= 2 {
+                // Break completeness one way or another.
+                let i = live[rng.random_range(0..m)];
+                match case % 6 {
+                    1 => {
+                        let x = rng.random_range(0..adj[i].len());
+                        adj[i].remove(x);
+                    }
+                    3 if adj[i].len() >= 2 => {
+                        let x = adj[i][0];
+                        let last = adj[i].len() - 1;
+                        adj[i][last] = x;
+                    }
+                    3 => adj[i].clear(),
+                    _ => {
+                        if let Some(d) = (0..n).find(|&d| !nodes[d]) {
+                            adj[i][0] = d;
+                        } else {
+                            adj[i].clear();
+                        }
+                    }
+                }
+                assert_eq!(complete(&nodes, &adj), None, "case {case}: {adj:?}");
+            }
+            assert_eq!(
+                components(&nodes, &adj),
+                components_by_union(&nodes, &adj),
+                "case {case}"
+            );
+        }
     }
 
     #[test]

@@ -686,8 +686,10 @@ fn serve(
             let _ = pins_pub.update_connections();
         }
         let ph0 = Instant::now();
-        let estimates = sim.estimates();
-        let expected: Vec<bool> = (0..n).map(|k| estimates[k].is_some() && live[k]).collect();
+        sim.prepare_estimates();
+        let estimates = &sim.links.current;
+        let has_estimate: Vec<bool> = estimates.iter().map(Option::is_some).collect();
+        let expected: Vec<bool> = (0..n).map(|k| has_estimate[k] && live[k]).collect();
         let need = expected.iter().filter(|x| **x).count();
         // Set before the send: the agent whose command completes the step wakes us.
         wake.expect(wake.arrivals(), need as u32);
@@ -881,7 +883,7 @@ fn serve(
             late_by_agent[k] += 1;
         }
         for k in 0..n {
-            if estimates[k].is_some() && cmds[k].is_none() {
+            if has_estimate[k] && cmds[k].is_none() {
                 missed_by_agent[k] += 1;
             }
         }

@@ -14,7 +14,7 @@
 //! (`sim.stop_on_reentry = true` ends it at the first re-entry instead) and ends early
 //! only when no satellite is left. So the world never records a non-finite state.
 
-use crate::channel::{Channel, Outgoing, Packet};
+use crate::channel::{Channel, Outgoing};
 use crate::checks::{CommandCheck, Reject, Rejections};
 use crate::environment::Environment;
 use crate::launch::plan;
@@ -24,7 +24,7 @@ use model::frames::{relative_in_frame, Cartesian, OrbitalFrame, Relative};
 use model::reference::{pair_reference, PhaseClock};
 use model::V3;
 use msgs::scenario::{Actuation as ActuationMode, MissingCommand, Scenario};
-use msgs::{Command, Estimate};
+use msgs::{Command, Estimate, Peer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -288,10 +288,15 @@ impl Simulation {
     /// Agent i's estimate of this step, once [`Simulation::prepare_estimates`] has run
     /// for it (None before separation, or when the step is not prepared).
     pub fn estimate_of(&self, i: usize) -> Option<Estimate> {
+        self.estimate_ref(i).cloned()
+    }
+
+    /// [`Simulation::estimate_of`] without the copy.
+    pub fn estimate_ref(&self, i: usize) -> Option<&Estimate> {
         if self.links.prepared != Some(self.step) {
             return None;
         }
-        self.links.current.get(i).cloned().flatten()
+        self.links.current.get(i)?.as_ref()
     }
 
     /// Sends this step's packets through the channel and keeps what reaches each agent
@@ -341,8 +346,17 @@ impl Simulation {
         }
         let step = self.step;
         let cfg = &self.links.cfg;
-        let tracked =
-            crate::links::tracked(i, pos, alive, cfg, |a, b| self.links.blocked(step, a, b));
+        // Everyone hears everyone: the senders are the live satellites but i, and the
+        // graph is not kept (the channel knows it is complete).
+        let all = self.links.all_hear_all();
+        let faults = !self.links.windows.is_empty();
+        let tracked = if all {
+            Vec::new()
+        } else {
+            crate::links::tracked(i, pos, alive, cfg, |a, b| {
+                faults && self.links.blocked(step, a, b)
+            })
+        };
         let nav = &self.scenario.navigation;
         let (sp, sv) = (nav.position_sigma_m, nav.velocity_sigma_mps);
         let noisy = sp > 0.0 || sv > 0.0;
@@ -365,28 +379,35 @@ impl Simulation {
         let si = self.prop.bodies[i].state;
         let f = OrbitalFrame::from_state(&si);
         let mut out = Outgoing {
-            packets: Vec::with_capacity(tracked.len()),
+            packets: Vec::with_capacity(if all { pos.len() } else { tracked.len() }),
             ..Default::default()
         };
-        for &j in &tracked {
+        let mut send = |j: usize, out: &mut Outgoing| {
             if !crate::links::broadcasts(j, step, cfg.period_steps) {
-                continue;
+                return;
             }
             out.sent += 1;
             if crate::links::lost(cfg.seed, step, i, j, cfg.loss) {
                 out.lost += 1;
-                continue;
+                return;
             }
             let mut rel = relative_in_frame(&f, &si, &self.prop.bodies[j].state);
             if noisy {
                 rel.p += noise(sp);
                 rel.v += noise(sv);
             }
-            out.packets.push(Packet {
-                sat: j,
-                rel,
-                sent: step,
-            });
+            out.packets.push(Peer { sat: j, rel });
+        };
+        if all {
+            for (j, p) in pos.iter().enumerate() {
+                if j != i && p.is_some() && alive[j] {
+                    send(j, &mut out);
+                }
+            }
+        } else {
+            for &j in &tracked {
+                send(j, &mut out);
+            }
         }
         out.own = Some(if noisy {
             Cartesian::new(si.r + noise(sp), si.v + noise(sv))
