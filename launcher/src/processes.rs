@@ -586,8 +586,11 @@ async fn run_async(
         }
     }
     // The relay speaks for the remote satellites (its publishers `agent-k`).
-    if let Some(rp) = ag.relay {
+    // Each is first named with its host (`host K NAME`: the world's round trips by
+    // host in summary.json), then pinned to the relay.
+    if let (Some(rp), Some(pl)) = (ag.relay, placement.as_ref()) {
         for k in (0..n).filter(|&k| remote(k)) {
+            tell(&mut world_stdin, &format!("host {k} {}", pl.host_name(k))).await;
             tell(&mut world_stdin, &format!("agent {k} {rp}")).await;
         }
     }
@@ -1120,6 +1123,11 @@ async fn run_async(
                 ho.insert(
                     "links".into(),
                     st.get("hosts").cloned().unwrap_or(Value::Null),
+                );
+                // The bridge's own peak memory and CPU time.
+                ho.insert(
+                    "bridge".into(),
+                    st.get("bridge").cloned().unwrap_or(Value::Null),
                 );
             }
             o.insert("hosts".into(), hosts);

@@ -41,6 +41,11 @@ struct Link {
     /// Estimates bytes and samples sent to it.
     bytes: AtomicU64,
     samples: AtomicU64,
+    /// Commands (payload bytes, samples) that came from it, and the other
+    /// satellites' commands sent to it as heartbeats.
+    cmd_in_bytes: AtomicU64,
+    cmd_in_samples: AtomicU64,
+    heartbeat_bytes: AtomicU64,
     /// Samples on its link that were not this run's, by reason.
     dropped: Mutex<Dropped>,
     /// Times its part was lost.
@@ -134,6 +139,9 @@ pub fn run(
             alive: AtomicBool::new(false),
             bytes: AtomicU64::new(0),
             samples: AtomicU64::new(0),
+            cmd_in_bytes: AtomicU64::new(0),
+            cmd_in_samples: AtomicU64::new(0),
+            heartbeat_bytes: AtomicU64::new(0),
             dropped: Mutex::new(Dropped::default()),
             lost: AtomicU64::new(0),
         }));
@@ -305,18 +313,29 @@ pub fn run(
         .map(|l| {
             let samples = l.samples.load(Ordering::SeqCst);
             let bytes = l.bytes.load(Ordering::SeqCst);
+            let per_step = |b: u64| if samples > 0 { b as f64 / samples as f64 } else { 0.0 };
+            let cmd_in = l.cmd_in_bytes.load(Ordering::SeqCst);
+            let hb = l.heartbeat_bytes.load(Ordering::SeqCst);
             json!({
                 "host": l.name,
                 "satellites": [l.first, l.last],
                 "estimates_samples": samples,
                 "estimates_bytes": bytes,
-                "estimates_bytes_per_step": if samples > 0 { bytes as f64 / samples as f64 } else { 0.0 },
+                "estimates_bytes_per_step": per_step(bytes),
+                "commands_in_samples": l.cmd_in_samples.load(Ordering::SeqCst),
+                "commands_in_bytes": cmd_in,
+                "commands_in_bytes_per_step": per_step(cmd_in),
+                "heartbeats_out_bytes": hb,
+                "heartbeats_out_bytes_per_step": per_step(hb),
                 "lost": l.lost.load(Ordering::SeqCst),
                 "dropped": l.dropped.lock().map(|d| d.json()).unwrap_or(Value::Null),
             })
         })
         .collect();
-    say(&format!("stats {}", json!({ "hosts": per_host })));
+    say(&format!(
+        "stats {}",
+        json!({ "hosts": per_host, "bridge": procs::own_usage() })
+    ));
     drop(watchers);
     drop(tokens);
     Ok(())
@@ -415,11 +434,16 @@ fn host_in(
             Ok(Key::Cmd(k)) if (l.first..=l.last).contains(&k) => {
                 match wire::decode_command(&b, k) {
                     Ok(c) => {
+                        l.cmd_in_bytes.fetch_add(b.len() as u64, Ordering::Relaxed);
+                        l.cmd_in_samples.fetch_add(1, Ordering::Relaxed);
                         let _ = pubs[k - l.first].send_copy(c);
                         tell.data()?;
                         for (j, v) in &fwd {
                             if links[*j].alive.load(Ordering::SeqCst) {
                                 let _ = v[k - l.first].put(b.clone()).wait();
+                                links[*j]
+                                    .heartbeat_bytes
+                                    .fetch_add(b.len() as u64, Ordering::Relaxed);
                             }
                         }
                     }
@@ -584,6 +608,8 @@ fn local_commands_out(
                 if l.alive.load(Ordering::SeqCst) {
                     if let Some(p) = &v[k] {
                         let _ = p.put(b.to_vec()).wait();
+                        l.heartbeat_bytes
+                            .fetch_add(b.len() as u64, Ordering::Relaxed);
                     }
                 }
             }
@@ -591,3 +617,4 @@ fn local_commands_out(
     }
     Ok(())
 }
+

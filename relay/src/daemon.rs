@@ -115,6 +115,7 @@ pub fn serve(listen: &str, zenoh_config: Option<&Path>) -> Result<(), String> {
     for h in runs {
         let _ = h.join();
     }
+    eprintln!("skywriter host: ended; own usage {}", procs::own_usage());
     Ok(())
 }
 

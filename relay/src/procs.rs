@@ -2,6 +2,7 @@
 //! that the kernel kills when its starter goes, ending children, and the process's
 //! own end on SIGTERM/SIGINT (a flag the loops look at).
 
+use serde_json::{json, Value};
 use std::process::{Child, Command};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -80,4 +81,17 @@ pub fn end_all(children: &mut [Child], grace: Duration) {
         }
         std::thread::sleep(Duration::from_millis(10));
     }
+}
+
+/// This process's peak memory and CPU time so far (getrusage(2), RUSAGE_SELF): the
+/// bridge's in summary.json `hosts.bridge`, the daemon's in its last log line.
+pub fn own_usage() -> Value {
+    // SAFETY: getrusage fills the struct it is given.
+    let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut r) } != 0 {
+        return Value::Null;
+    }
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 / 1e6;
+    json!({"max_rss_kib": r.ru_maxrss, "user_s": s(r.ru_utime), "sys_s": s(r.ru_stime),
+           "threads": std::fs::read_dir("/proc/self/task").map(|d| d.count()).unwrap_or(0)})
 }

@@ -36,6 +36,11 @@ pub struct Pins {
     by_id: HashMap<u128, usize>,
     /// Pin by name alone when no pid is known (no launcher).
     pub trust_names: bool,
+    /// The other host each satellite's agent runs on (`host K NAME`, index into
+    /// `host_names`); None: this machine.
+    pub host: Vec<Option<usize>>,
+    /// The other hosts named so far, in the order the launcher named them.
+    pub host_names: Vec<String>,
     /// The table changed since it was last published.
     pub changed: bool,
 }
@@ -47,8 +52,26 @@ impl Pins {
             pinned: vec![None; n],
             by_id: HashMap::new(),
             trust_names,
+            host: vec![None; n],
+            host_names: Vec::new(),
             changed: true,
         }
+    }
+
+    /// The launcher runs satellite `k`'s agent on host `name` (only for the world's
+    /// round trips by host; who may command k is still [`Pins::expect`]'s).
+    pub fn place(&mut self, k: usize, name: &str) {
+        if k >= self.host.len() {
+            return;
+        }
+        let i = match self.host_names.iter().position(|h| h == name) {
+            Some(i) => i,
+            None => {
+                self.host_names.push(name.to_string());
+                self.host_names.len() - 1
+            }
+        };
+        self.host[k] = Some(i);
     }
 
     /// The launcher started process `pid` for satellite `k` (a start or a restart):
@@ -139,6 +162,8 @@ impl Pins {
 pub enum LauncherLine {
     /// `agent K PID`: process PID speaks for satellite K.
     Agent(usize, u32),
+    /// `host K NAME`: satellite K's agent runs on the other host NAME.
+    Host(usize, String),
     /// `link jam SAT H` or `link partition A B H`: a link fault by hand.
     Link(ManualLink),
     /// A `link …` line that does not parse (ignored, logged).
@@ -154,6 +179,7 @@ pub fn parse_line(line: &str, n: usize) -> Option<LauncherLine> {
     let f: Vec<&str> = line.split_whitespace().collect();
     match f.as_slice() {
         ["agent", k, pid] => Some(LauncherLine::Agent(k.parse().ok()?, pid.parse().ok()?)),
+        ["host", k, name] => Some(LauncherLine::Host(k.parse().ok()?, name.to_string())),
         ["link", rest @ ..] => Some(match ManualLink::parse(rest, n) {
             Ok(m) => LauncherLine::Link(m),
             Err(e) => LauncherLine::BadLink(format!("{}: {e}", line.trim())),
@@ -250,6 +276,10 @@ impl Launcher {
         match m {
             LauncherLine::Agent(k, pid) => {
                 pins.expect(k, pid);
+                None
+            }
+            LauncherLine::Host(k, name) => {
+                pins.place(k, &name);
                 None
             }
             LauncherLine::Link(m) => {
@@ -355,6 +385,17 @@ mod tests {
     }
 
     #[test]
+    fn hosts_are_numbered_in_the_order_they_are_named() {
+        let mut p = Pins::new(4, false);
+        p.place(2, "b");
+        p.place(0, "c");
+        p.place(3, "b");
+        p.place(9, "d"); // out of range: ignored
+        assert_eq!(p.host, [Some(1), None, Some(0), Some(0)]);
+        assert_eq!(p.host_names, ["b", "c"]);
+    }
+
+    #[test]
     fn launcher_lines() {
         assert_eq!(
             parse_line("agent 3 4567", 10),
@@ -370,6 +411,11 @@ mod tests {
         );
         assert_eq!(parse_line("  ", 10), None);
         assert_eq!(parse_line("agent x 1", 10), None);
+        assert_eq!(
+            parse_line("host 7 lab-2", 10),
+            Some(LauncherLine::Host(7, "lab-2".into()))
+        );
+        assert_eq!(parse_line("host x b", 10), None);
         assert_eq!(
             parse_line("link jam 3 1.5", 10),
             Some(LauncherLine::Link(ManualLink::Jam { sat: 3, hours: 1.5 }))

@@ -101,6 +101,46 @@ pub struct Latency {
     pub step_gather: Histogram<u64>,
 }
 
+/// The round trip (world send → world receive, per agent) by the host the agent runs
+/// on: index 0 this machine, i + 1 the launcher's i-th other host (`host K NAME`,
+/// [`Pins::place`]). Only runs across machines have more than index 0.
+#[derive(Default)]
+pub struct ByHost {
+    hist: Vec<Histogram<u64>>,
+}
+
+impl ByHost {
+    /// Records one round trip (ns) of an agent on `host` (None: this machine).
+    pub fn record(&mut self, host: Option<usize>, rt_ns: u64) {
+        let i = host.map_or(0, |h| h + 1);
+        while self.hist.len() <= i {
+            self.hist.push(hist());
+        }
+        self.hist[i].saturating_record(rt_ns);
+    }
+
+    /// `{"local": {p50,…}, NAME: {p50,…}, …}` in µs with each count, or None when
+    /// no agent ran on another host.
+    pub fn to_json(&self, names: &[String]) -> Option<Value> {
+        if self.hist.len() < 2 {
+            return None;
+        }
+        let mut o = serde_json::Map::new();
+        for (i, h) in self.hist.iter().enumerate() {
+            let name = match i {
+                0 => msgs::hosts::LOCAL.to_string(),
+                _ => names.get(i - 1).cloned().unwrap_or_else(|| format!("host-{i}")),
+            };
+            let mut p = Latency::percentiles_us(h);
+            if let Value::Object(m) = &mut p {
+                m.insert("count".into(), json!(h.len()));
+            }
+            o.insert(name, p);
+        }
+        Some(Value::Object(o))
+    }
+}
+
 fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("valid histogram bounds")
 }
@@ -565,6 +605,7 @@ fn serve(
     };
     let mut held: crate::control::Held<CommandMsg> = Default::default();
     let mut lat = Latency::new();
+    let mut by_host = ByHost::default();
     let mut live = vec![true; n];
     let mut next_fault = 0usize;
     let mut faults: Vec<Value> = Vec::new();
@@ -802,6 +843,7 @@ fn serve(
                     Ok(()) => {
                         cmds[k] = Some(c);
                         lat.record(&m, recv);
+                        by_host.record(pins.host[k], recv.saturating_sub(m.t_world_send_ns));
                         reports.take(k, &m);
                         if expected[k] {
                             got += 1;
@@ -818,7 +860,9 @@ fn serve(
             for (k, m) in held.due(Instant::now()) {
                 if cmds[k].is_none() {
                     cmds[k] = Some(m.to_command());
-                    lat.record(&m, ipc::monotonic_ns());
+                    let recv = ipc::monotonic_ns();
+                    lat.record(&m, recv);
+                    by_host.record(pins.host[k], recv.saturating_sub(m.t_world_send_ns));
                     reports.take(k, &m);
                     if expected[k] {
                         got += 1;
@@ -995,6 +1039,9 @@ fn serve(
     let mut summary = rundir::summary(&sim, "processes", wall, rt, missed, Value::Array(faults));
     if let Value::Object(o) = &mut summary {
         o.insert("missed_by_agent".into(), json!(missed_by_agent));
+        if let Some(b) = by_host.to_json(&pins.host_names) {
+            o.insert("round_trip_by_host_us".into(), b);
+        }
         o.insert("late_by_agent".into(), json!(late_by_agent));
         o.insert("rejected_estimates".into(), est_rej);
         o.insert("rejected_heartbeats".into(), hb_rej);
@@ -1295,4 +1342,25 @@ fn write_outputs(
     let js = serde_json::to_string_pretty(&lat.to_json()).map_err(|e| e.to_string())?;
     rundir::write_file(&dir.join("latency.json"), js + "\n")?;
     rundir::write_file(&dir.join("latency.csv"), lat.to_csv())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ByHost;
+
+    #[test]
+    fn round_trips_are_split_by_host_and_absent_for_one_machine() {
+        let mut b = ByHost::default();
+        b.record(None, 1_000_000);
+        assert_eq!(b.to_json(&[]), None, "one machine: no split");
+        b.record(Some(0), 5_000_000);
+        b.record(Some(0), 7_000_000);
+        let j = b.to_json(&["b".to_string()]).unwrap();
+        assert_eq!(j["local"]["count"], 1);
+        assert_eq!(j["b"]["count"], 2);
+        let p50 = |h: &str| j[h]["p50"].as_f64().unwrap();
+        assert!((p50("local") - 1000.0).abs() < 1.0, "{j}");
+        assert!((p50("b") - 5000.0).abs() < 5.0, "{j}");
+        assert!((j["b"]["max"].as_f64().unwrap() - 7000.0).abs() < 7.0, "{j}");
+    }
 }
