@@ -146,9 +146,16 @@ pub fn time(connect: &str, zenoh_config: Option<&Path>, t: &Timing) -> Result<Va
     let t0 = Instant::now();
     loop {
         seq += 1;
-        out.put(ping(seq, Shape { replies: 1, pong_bytes: 8 }, 16))
-            .wait()
-            .map_err(|e| format!("ping: {e}"))?;
+        out.put(ping(
+            seq,
+            Shape {
+                replies: 1,
+                pong_bytes: 8,
+            },
+            16,
+        ))
+        .wait()
+        .map_err(|e| format!("ping: {e}"))?;
         match rx.recv_timeout(Duration::from_millis(200)) {
             Ok((_, s)) if s == seq => break,
             _ if t0.elapsed() > Duration::from_secs(30) => {
@@ -169,9 +176,9 @@ pub fn time(connect: &str, zenoh_config: Option<&Path>, t: &Timing) -> Result<Va
             let mut got = 0u32;
             let mut t_first = sent;
             while got < t.shape.replies {
-                let (at, s) = rx.recv_timeout(Duration::from_secs(10)).map_err(|_| {
-                    format!("ping {seq} ({bytes} B): no pong {got} within 10 s")
-                })?;
+                let (at, s) = rx
+                    .recv_timeout(Duration::from_secs(10))
+                    .map_err(|_| format!("ping {seq} ({bytes} B): no pong {got} within 10 s"))?;
                 if s != seq {
                     continue; // a late pong of an earlier ping: cannot happen in order
                 }

@@ -313,7 +313,13 @@ pub fn run(
         .map(|l| {
             let samples = l.samples.load(Ordering::SeqCst);
             let bytes = l.bytes.load(Ordering::SeqCst);
-            let per_step = |b: u64| if samples > 0 { b as f64 / samples as f64 } else { 0.0 };
+            let per_step = |b: u64| {
+                if samples > 0 {
+                    b as f64 / samples as f64
+                } else {
+                    0.0
+                }
+            };
             let cmd_in = l.cmd_in_bytes.load(Ordering::SeqCst);
             let hb = l.heartbeat_bytes.load(Ordering::SeqCst);
             json!({
@@ -617,4 +623,3 @@ fn local_commands_out(
     }
     Ok(())
 }
-

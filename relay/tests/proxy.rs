@@ -73,7 +73,14 @@ fn proxy(to: String, spec: Spec) -> (String, Arc<Stats>, Arc<AtomicBool>) {
     let stop = Arc::new(AtomicBool::new(false));
     let (s2, st2) = (stop.clone(), stats.clone());
     std::thread::spawn(move || {
-        serve(l, &to, spec, st2, Arc::new(move || s2.load(Ordering::SeqCst))).unwrap()
+        serve(
+            l,
+            &to,
+            spec,
+            st2,
+            Arc::new(move || s2.load(Ordering::SeqCst)),
+        )
+        .unwrap()
     });
     (a, stats, stop)
 }
@@ -169,10 +176,7 @@ fn the_proxy_command_delays_and_reports_what_crossed() {
     err.read_line(&mut first).unwrap();
     assert!(first.contains("delay 12 ms"), "{first}");
     let rt = pings(&listen, 10);
-    assert!(
-        rt.iter().all(|&r| r >= Duration::from_millis(24)),
-        "{rt:?}"
-    );
+    assert!(rt.iter().all(|&r| r >= Duration::from_millis(24)), "{rt:?}");
     // SAFETY: kill(2) on our own child.
     unsafe { libc::kill(g.0.id() as libc::pid_t, libc::SIGTERM) };
     let mut rest = String::new();

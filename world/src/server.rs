@@ -129,7 +129,10 @@ impl ByHost {
         for (i, h) in self.hist.iter().enumerate() {
             let name = match i {
                 0 => msgs::hosts::LOCAL.to_string(),
-                _ => names.get(i - 1).cloned().unwrap_or_else(|| format!("host-{i}")),
+                _ => names
+                    .get(i - 1)
+                    .cloned()
+                    .unwrap_or_else(|| format!("host-{i}")),
             };
             let mut p = Latency::percentiles_us(h);
             if let Value::Object(m) = &mut p {
@@ -1361,6 +1364,9 @@ mod tests {
         let p50 = |h: &str| j[h]["p50"].as_f64().unwrap();
         assert!((p50("local") - 1000.0).abs() < 1.0, "{j}");
         assert!((p50("b") - 5000.0).abs() < 5.0, "{j}");
-        assert!((j["b"]["max"].as_f64().unwrap() - 7000.0).abs() < 7.0, "{j}");
+        assert!(
+            (j["b"]["max"].as_f64().unwrap() - 7000.0).abs() < 7.0,
+            "{j}"
+        );
     }
 }
