@@ -415,7 +415,15 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
                 } else {
                     cfg.lifter_trim
                 };
-                let trim = cfg.margin_drag + pulse + dd_raw.clamp(-down, cfg.lifter_trim);
+                // Between the arcs only `coast_trim` of it (docs/sailing.md, "The trim
+                // inside the arcs").
+                let lqr = dd_raw.clamp(-down, cfg.lifter_trim);
+                let lqr = if ch.drag > 0.0 {
+                    lqr
+                } else {
+                    cfg.coast_trim.clamp(0.0, 1.0) * lqr
+                };
+                let trim = cfg.margin_drag + pulse + lqr;
                 let drag = (ch.drag + trim).clamp(0.0, ctrl.sail.p_max);
                 let theta = if trim == 0.0 {
                     ch.theta

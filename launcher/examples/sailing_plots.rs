@@ -379,6 +379,56 @@ fn front(out: &std::path::Path) {
             sets,
         });
     }
+    // The builders' in-plane trim flown only partly between the arcs (`coast_trim`;
+    // after the 300 km rows, so that the groups above keep their colours).
+    for (launch, g, sets) in [
+        (
+            "launch.plan=uniform",
+            "350 km phased + coast_trim, uniform",
+            ["0", "0", "0.12"],
+        ),
+        (
+            "launch.plan=uniform",
+            "350 km phased + coast_trim, uniform",
+            ["0", "0", "0.13"],
+        ),
+        (
+            "launch.plan=uniform",
+            "350 km phased + coast_trim, uniform",
+            ["0.3", "0.02", "0.13"],
+        ),
+        (
+            "launch.plan=uniform",
+            "350 km phased + coast_trim, uniform",
+            ["0.5", "0.01", "0.13"],
+        ),
+        (
+            "launch.plan=uniform",
+            "350 km phased + coast_trim, uniform",
+            ["0.6", "0.02", "0.12"],
+        ),
+        (
+            "launch.plan=seeded",
+            "350 km phased + coast_trim, seeded",
+            ["0", "0.02", "0.13"],
+        ),
+        (
+            "launch.plan=seeded",
+            "350 km phased + coast_trim, seeded",
+            ["0.5", "0.02", "0.13"],
+        ),
+    ] {
+        rows.push(FrontRow {
+            group: g,
+            scenario: f350,
+            sets: vec![
+                launch.to_string(),
+                format!("control.sailing.coast_trim={}", sets[0]),
+                format!("control.sailing.margin_drag={}", sets[1]),
+                format!("control.sailing.price={}", sets[2]),
+            ],
+        });
+    }
     let done: Vec<(TradePoint, String)> = rows
         .par_iter()
         .map(|r| {
@@ -566,6 +616,8 @@ fn draw_front<DB: DrawingBackend>(
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
         RGBColor(44, 160, 44),
+        RGBColor(200, 0, 120),
+        RGBColor(0, 120, 110),
     ];
     let mut groups: Vec<&str> = Vec::new();
     for p in points {

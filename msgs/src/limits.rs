@@ -434,6 +434,14 @@ pub const BOUNDS: &[Bound] = &[
         "per unit k",
     ),
     b(
+        "control.sailing.coast_trim",
+        0.0,
+        false,
+        1.0,
+        "",
+        "a fraction of the builders' in-plane trim",
+    ),
+    b(
         "navigation.position_sigma_m",
         0.0,
         false,
@@ -563,6 +571,7 @@ pub fn values(s: &Scenario, key: &str) -> Option<Vec<f64>> {
         "control.sailing.inplane_acc_mps2" => one(sc.inplane_acc_mps2),
         "control.sailing.inplane_x_weight" => one(sc.inplane_x_weight),
         "control.sailing.max_differential" => one(sc.max_differential),
+        "control.sailing.coast_trim" => one(sc.coast_trim),
         "navigation.position_sigma_m" => one(s.navigation.position_sigma_m),
         "navigation.velocity_sigma_mps" => one(s.navigation.velocity_sigma_mps),
         "sim.duration_h" => one(s.sim.duration_h),

@@ -38,6 +38,14 @@ pub struct SailingConfig {
     /// moves θ towards maximum lift and never costs lift; less drag waits for the coast
     /// between the arcs, where there is none to take).
     pub arc_trim_down: f64,
+    /// Phased: fraction of the builder's in-plane trim flown between its arcs (1: as
+    /// inside them; 0: the coast stays at the margin, the trim is flown only inside the
+    /// arcs). Between the arcs the law's drag is zero, so the trim there can only add
+    /// drag, which raises the swarm's orbit mean; inside the arcs, at θ* where the lift
+    /// bought per drag is price/|w|, a trim of zero orbit mean (the LQR's once-per-orbit
+    /// part has opposite signs in the two arcs, half an orbit apart) costs neither drag
+    /// nor lift to first order.
+    pub coast_trim: f64,
     /// Phased: weight of the in-plane ellipse error in a building satellite's
     /// pointwise price (drag is cheaper where it shrinks the ellipse error, dearer
     /// where it grows it: the trim falls in the arc where it helps).
@@ -128,6 +136,7 @@ impl Default for SailingConfig {
             price: 0.12,
             lifter_trim: 0.0,
             arc_trim_down: 1.0,
+            coast_trim: 1.0,
             trim_weight: 0.0,
             radial_weight: 0.0,
             trim_full_m: 500.0,

@@ -886,6 +886,114 @@ fn phased_orbit_mean_drag_is_the_same_for_every_agent() {
     );
 }
 
+/// Every building satellite's step of a 3 h run of SIX with the phased law and `extra`
+/// settings: (inside an arc, the drag flown p(θ) of the commanded attitude per unit k,
+/// the law's own drag there).
+fn builder_steps(extra: &[&str]) -> Vec<(bool, f64, f64)> {
+    let sets: Vec<&str> = PHASED
+        .iter()
+        .copied()
+        .chain(["sim.duration_h=3"])
+        .chain(extra.iter().copied())
+        .collect();
+    let s = scenario(SIX, &sets);
+    let c = aero::AeroCoeffs {
+        epsilon: 0.1,
+        eta: 0.1,
+    };
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let mut agents: Vec<Controller> = (0..sim.satellites())
+        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
+        .collect();
+    let mut out = Vec::new();
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        for (a, cmd) in agents.iter().zip(&cmds) {
+            let (Some(cmd), d) = (cmd, a.sailing.last) else {
+                continue;
+            };
+            if d.lifting && cmd.k > 0.0 {
+                let flown = aero::p(cmd.attitude.theta, &c).abs();
+                out.push((d.in_arc, flown, d.law_drag));
+            }
+        }
+        for a in agents.iter_mut() {
+            for c in cmds.iter().flatten() {
+                a.heard(c.sat, c.step);
+            }
+        }
+        sim.step_with(&cmds);
+    }
+    sim.finish();
+    out
+}
+
+#[test]
+fn phased_coast_trim_zero_trims_only_inside_the_arcs_and_flies_the_laws_mean() {
+    // Between the arcs the law's drag is zero: a builder's in-plane trim there can only
+    // add drag (it is clipped at zero below the margin), so the swarm flies above the
+    // law (+8.8 % in the test above). With coast_trim = 0 the trim is flown only inside
+    // the arcs, where it has both signs: between them a builder flies exactly the
+    // margin, ...
+    let margin = 0.02;
+    let steps = builder_steps(&["control.sailing.coast_trim=0"]);
+    let coast: Vec<f64> = steps.iter().filter(|s| !s.0).map(|s| s.1).collect();
+    let arcs = steps.len() - coast.len();
+    assert!(
+        coast.len() > 100 && arcs > 100,
+        "{} coast, {arcs} arc steps",
+        coast.len()
+    );
+    let off = coast.iter().filter(|d| (*d - margin).abs() > 1e-9).count();
+    assert_eq!(
+        off,
+        0,
+        "{off} of {} coast steps not at the margin",
+        coast.len()
+    );
+    // ... inside them below the law's drag plus the margin at some steps, above it at
+    // others (the trim is two-sided), ...
+    let (below, above) = steps.iter().filter(|s| s.0).fold((0, 0), |(b, a), s| {
+        (
+            b + usize::from(s.1 < s.2 + margin - 1e-9),
+            a + usize::from(s.1 > s.2 + margin + 1e-9),
+        )
+    });
+    assert!(
+        below > arcs / 20 && above > arcs / 20,
+        "arc steps below / above the law's drag: {below} / {above} of {arcs}"
+    );
+    // ... while with the default (1) the coast carries the trim at many steps.
+    let steps1 = builder_steps(&[]);
+    let coast1: Vec<f64> = steps1.iter().filter(|s| !s.0).map(|s| s.1).collect();
+    let off1 = coast1.iter().filter(|d| (*d - margin).abs() > 1e-9).count();
+    assert!(
+        off1 > coast1.len() / 5,
+        "default: {off1} of {} coast steps off the margin",
+        coast1.len()
+    );
+    // The orbit means (3rd orbit, recorded by the world): every agent within 8 % of the
+    // swarm's mean, and the mean within 3 % of the law's (D(0.12) + margin)·k̄·T.
+    let (per_sat, predicted) = orbit_drag(&["control.sailing.coast_trim=0"]);
+    let mean = per_sat.iter().sum::<f64>() / per_sat.len() as f64;
+    eprintln!("coast_trim 0: orbit drag Δv {per_sat:.3?} m/s, mean {mean:.3}, law {predicted:.3}");
+    for (k, d) in per_sat.iter().enumerate() {
+        assert!(
+            (d - mean).abs() < 0.08 * mean,
+            "satellite {k}: orbit drag Δv {d:.3} m/s vs swarm mean {mean:.3}: {per_sat:?}"
+        );
+    }
+    assert!(
+        (mean - predicted).abs() < 0.03 * predicted,
+        "swarm drag Δv {mean:.3} m/s over the orbit vs the law's D·k̄·T = {predicted:.3}"
+    );
+}
+
 #[test]
 fn phased_altitude_lost_matches_two_drag_dv_over_n() {
     // Point-mass gravity: the osculating semimajor axis is exact; near-circular orbit:
