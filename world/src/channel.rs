@@ -246,9 +246,15 @@ impl Channel {
         }
         // What each satellite has heard so far.
         let oldest = max_age_steps(self.timeout_s, self.step_s);
+        // Per receiver: whether everything it knows was measured at this step (it heard
+        // again exactly the senders it knew, with no latency): nothing to expire, age 0.
+        let mut fresh = vec![false; n];
         for (i, row) in arriving.iter().enumerate() {
             let k = &mut self.known[i];
-            merge_newest(k, row, measured);
+            fresh[i] = merge_newest(k, row, measured) && measured == step;
+            if fresh[i] {
+                continue;
+            }
             if let Some(a) = oldest {
                 if k.iter().any(|e| step - e.1.min(step) > a) {
                     k.retain(|e| step - e.1.min(step) <= a);
@@ -299,6 +305,9 @@ impl Channel {
         let (mut known_n, mut age_steps) = (0usize, 0u64);
         for &k in &nodes {
             known_n += self.known[k].len();
+            if fresh[k] {
+                continue;
+            }
             age_steps += self.known[k]
                 .iter()
                 .map(|e| step - e.1.min(step))
@@ -400,7 +409,9 @@ fn max_age_steps(timeout_s: f64, step_s: f64) -> Option<u64> {
 /// Merges the packets of `row`, all measured at step `sent`, into `known` (ascending by
 /// sender): each sender's newest measurement step is kept. Linear in both lengths when
 /// `row` is ascending (as the world builds it); any order is still merged correctly.
-fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) {
+/// Returns true when `row` held exactly the senders known (then every entry is now at
+/// step ≥ `sent`).
+fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) -> bool {
     let ascending = row.windows(2).all(|w| w[0].sat < w[1].sat);
     if !ascending {
         for p in row {
@@ -409,14 +420,14 @@ fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) {
                 Err(x) => known.insert(x, (p.sat, sent)),
             }
         }
-        return;
+        return false;
     }
     if known.len() == row.len() && known.iter().zip(row).all(|(k, p)| k.0 == p.sat) {
         // The common case: the same senders as before.
         for k in known.iter_mut() {
             k.1 = k.1.max(sent);
         }
-        return;
+        return true;
     }
     let mut merged = Vec::with_capacity(known.len() + row.len());
     let (mut a, mut b) = (known.iter().peekable(), row.iter().peekable());
@@ -443,6 +454,7 @@ fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) {
         }
     }
     *known = merged;
+    false
 }
 
 #[cfg(test)]
@@ -507,7 +519,8 @@ mod tests {
                         row.swap(x, rng.random_range(0..m));
                     }
                 }
-                merge_newest(&mut known, &row, sent);
+                let before: Vec<usize> = known.iter().map(|e| e.0).collect();
+                let same = merge_newest(&mut known, &row, sent);
                 for p in &row {
                     match reference.binary_search_by_key(&p.sat, |e| e.0) {
                         Ok(x) => reference[x].1 = reference[x].1.max(sent),
@@ -515,6 +528,13 @@ mod tests {
                     }
                 }
                 assert_eq!(known, reference, "case {case}");
+                // "The same senders": only when the row named exactly those known, and
+                // then every entry is at least as new as the row.
+                let named: Vec<usize> = row.iter().map(|p| p.sat).collect();
+                if same {
+                    assert_eq!(named, before, "case {case}");
+                    assert!(known.iter().all(|e| e.1 >= sent), "case {case}");
+                }
             }
         }
     }

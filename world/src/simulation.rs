@@ -399,11 +399,18 @@ impl Simulation {
             out.packets.push(Peer { sat: j, rel });
         };
         if all {
+            // Every live satellite but i broadcasts now and nothing is lost.
             for (j, p) in pos.iter().enumerate() {
                 if j != i && p.is_some() && alive[j] {
-                    send(j, &mut out);
+                    let mut rel = relative_in_frame(&f, &si, &self.prop.bodies[j].state);
+                    if noisy {
+                        rel.p += noise(sp);
+                        rel.v += noise(sv);
+                    }
+                    out.packets.push(Peer { sat: j, rel });
                 }
             }
+            out.sent = out.packets.len() as u64;
         } else {
             for &j in &tracked {
                 send(j, &mut out);
