@@ -57,13 +57,13 @@ fi
 export SKYWRITER_CHROMIUM="$CHROMIUM"
 echo "chromium: $("$CHROMIUM" --version 2>/dev/null)"
 
-echo "== network namespaces and private mounts: ip, unshare (relay/tests/hosts.rs)"
-if ! command -v ip >/dev/null || ! command -v unshare >/dev/null; then
+echo "== network namespaces, private mounts, test certificates: ip, unshare, openssl (relay/tests/hosts.rs)"
+if ! command -v ip >/dev/null || ! command -v unshare >/dev/null || ! command -v openssl >/dev/null; then
   SUDO=(); [ "$(id -u)" = 0 ] || SUDO=(sudo)
   "${SUDO[@]}" apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive "${SUDO[@]}" apt-get install -y -qq --no-install-recommends iproute2 util-linux >/dev/null
+  DEBIAN_FRONTEND=noninteractive "${SUDO[@]}" apt-get install -y -qq --no-install-recommends iproute2 util-linux openssl >/dev/null
 fi
-command -v ip >/dev/null && command -v unshare >/dev/null || { echo "ip or unshare missing" >&2; exit 1; }
+command -v ip >/dev/null && command -v unshare >/dev/null && command -v openssl >/dev/null || { echo "ip, unshare or openssl missing" >&2; exit 1; }
 
 echo "== cargo test --workspace"
 cargo test --workspace "$@"

@@ -88,6 +88,10 @@ enum Cmd {
         /// No per-variant lines while the sweep runs.
         #[arg(long, short)]
         quiet: bool,
+        /// Not supported: a sweep runs its variants in-process on this machine (it is
+        /// here to say so clearly).
+        #[arg(long, value_name = "HOSTS.toml", hide = true)]
+        hosts: Option<PathBuf>,
     },
     /// (Re)draw the plots and the animation of a finished run directory.
     Report {
@@ -307,11 +311,19 @@ fn main() -> ExitCode {
             )
         }
         Cmd::Sweep {
+            hosts: Some(h),
+            ..
+        } => Err(format!(
+            "sweep --hosts {}: a sweep runs every variant in-process on this machine; agents on other hosts work with `skywriter run --hosts` (docs/multihost.md)",
+            h.display()
+        )),
+        Cmd::Sweep {
             scenario,
             param,
             set,
             out,
             quiet,
+            hosts: None,
         } => sweep::run(&scenario, &param, &set, out, run::threads(), quiet)
             .map(|d| println!("{}", d.display())),
         Cmd::Bench {

@@ -596,6 +596,8 @@ async fn run_async(
     let mut next_id: u64 = 1;
     let mut relay_stats: Option<Value> = None;
     let mut relay_done = placement.is_none();
+    // Hosts lost and not given their agents again yet.
+    let mut lost_hosts: std::collections::HashSet<String> = std::collections::HashSet::new();
     // By hand: `skywriter fault DIR ACTION SAT` talks to this socket; pids.json lists
     // it with every pid (for signals sent by hand). Each client is served on a task of
     // its own with a short deadline ([`serve_client`]); the main loop only carries out
@@ -711,6 +713,16 @@ async fn run_async(
                 let at = t0.elapsed().as_secs_f64();
                 match f.as_slice() {
                     ["host", name, rest] => {
+                        // A host given its agents again (`restart-host` after it was
+                        // lost): the relay made new publishers for them, which the
+                        // world pins when told the relay speaks for them again.
+                        if lost_hosts.remove(*name) {
+                            if let (Some(rp), Some(pl)) = (ag.relay, &placement) {
+                                for k in pl.hosts.iter().filter(|h| h.name == *name).flat_map(|h| h.sats()) {
+                                    tell(&mut world_stdin, &format!("agent {k} {rp}")).await;
+                                }
+                            }
+                        }
                         let pids = rest.strip_prefix("ready").unwrap_or("").trim();
                         for kp in pids.split(',').filter(|x| !x.is_empty()) {
                             if let Some((k, pid)) = kp.split_once(':') {
@@ -726,6 +738,7 @@ async fn run_async(
                     }
                     ["ready"] => p.line(&format!("[{at:.2} s] relay to the other hosts ready")),
                     ["lost", name] => {
+                        lost_hosts.insert(name.to_string());
                         let sats = placement.as_ref().and_then(|pl| pl.hosts.iter().find(|h| h.name == *name)).map(|h| (h.first, h.last));
                         if let Some((a, b)) = sats {
                             for k in a..=b {
@@ -751,7 +764,7 @@ async fn run_async(
                                 let ok = text == "ok" || text.starts_with("ok ");
                                 if let (true, Some(pid)) = (op == "restart" && ok, text.strip_prefix("ok ").and_then(|x| x.parse::<u32>().ok())) {
                                     ag.remote_pids[k] = Some(pid);
-                                    // Re-pinned to the relay's publisher, which stays.
+                                    // The relay made a new publisher for it: pinned anew.
                                     if let Some(rp) = ag.relay {
                                         tell(&mut world_stdin, &format!("agent {k} {rp}")).await;
                                     }
@@ -796,6 +809,30 @@ async fn run_async(
                             }
                             None => {}
                         }
+                    }
+                    // A remote agent that ended by itself (somebody's signal, a crash):
+                    // a fault, as for a local agent; it can be restarted.
+                    ["exited", k, how] => {
+                        if let Some(k) = k.parse::<usize>().ok().filter(|&k| k < n && remote(k)) {
+                            ag.remote_pids[k] = None;
+                            ag.write_pids(!world_done);
+                            if !world_done {
+                                let host = placement.as_ref().map(|pl| pl.host_name(k).to_string());
+                                manual.push(serde_json::json!({
+                                    "action": "kill", "sat": k, "source": how, "host": host,
+                                    "step": last_step, "at_h": last_step as f64 * s.sim.step_s / 3600.0,
+                                    "wall_s": at, "result": "ok",
+                                }));
+                                if let (Some(page), Some(ev)) = (&opts.page, manual.last()) { (page.event)(ev); }
+                                p.line(&format!("[{at:.2} s] near step {last_step}: agent {k} (on its host) ended by itself ({how}); the run goes on without it"));
+                            }
+                        }
+                    }
+                    // A remote agent's stderr line: into agents.log, beside the
+                    // local agents' (the same open file, so nothing is overwritten).
+                    ["log", _host, line] => {
+                        use std::io::Write as _;
+                        let _ = (&al).write_all(format!("{line}\n").as_bytes());
                     }
                     ["stats", _, ..] => {
                         relay_stats = serde_json::from_str(l.trim_start_matches("stats ")).ok();

@@ -11,8 +11,16 @@
 //! hear each other's heartbeats, `control.peer_timeout_s` > 0) sends the local
 //! agents' commands to every host and each host's to the others.
 //!
+//! The publisher `agent-k` exists only while remote agent k runs: it goes when the
+//! agent is killed (a fault) or its host is lost, so that the world's dead-node check
+//! finds k gone as it finds a dead local agent (no deadline waited for it after a
+//! scheduled kill, one after an unannounced death), and a new one is made when the
+//! agent is restarted (the launcher names the bridge for k again: the world pins it).
+//!
 //! With the launcher it speaks lines: on stdout `host NAME ready K:PID,…`, `ready`,
-//! `lost NAME` (its liveliness token went: killed, or the link cut), `answer ID TEXT`
+//! `lost NAME` (its liveliness token went: killed, or the link cut), `log NAME LINE`
+//! (a line of a remote agent's stderr), `exited K HOW` (remote agent K ended by itself,
+//! e.g. `signal 15`), `answer ID TEXT`
 //! and at the end `stats JSON`; on stdin `fault ID OP K`, `restart-host ID NAME`,
 //! `end`.
 
@@ -45,6 +53,32 @@ struct Link {
     dropped: Mutex<Dropped>,
     /// Times its part was lost.
     lost: AtomicU64,
+}
+
+/// What a host's commands relay ([`host_in`]) is woken by.
+enum In {
+    /// A Zenoh sample on the host's link: its key and payload.
+    Sample(String, Vec<u8>),
+    /// Make (true) or drop (false) the publisher `agent-k` of remote satellite k; the
+    /// answer once done.
+    Ports(usize, bool, Option<mpsc::Sender<Result<(), String>>>),
+}
+
+/// Asks a host's commands relay to make or drop the publishers of `sats`; waits
+/// until it has.
+fn ports(
+    tx: &mpsc::Sender<In>,
+    sats: std::ops::RangeInclusive<usize>,
+    up: bool,
+) -> Result<(), String> {
+    for k in sats {
+        let (rtx, rrx) = mpsc::channel();
+        tx.send(In::Ports(k, up, Some(rtx)))
+            .map_err(|_| "the commands relay has ended".to_string())?;
+        rrx.recv_timeout(Duration::from_secs(10))
+            .map_err(|_| "the commands relay did not answer".to_string())??;
+    }
+    Ok(())
 }
 
 fn say(line: &str) {
@@ -139,6 +173,21 @@ pub fn run(
         }));
     }
     let links: Arc<Vec<Arc<Link>>> = Arc::new(links);
+    // The remote agents' stderr lines, for the run directory's agents.log.
+    let mut logs = Vec::new();
+    for l in links.iter() {
+        let name = l.name.clone();
+        logs.push(
+            l.sess
+                .declare_subscriber(wire::log_key(run.as_str(), &l.name))
+                .callback(move |smp| {
+                    let line = wire::clean_log_line(&smp.payload().to_bytes());
+                    say(&format!("log {name} {line}"));
+                })
+                .wait()
+                .map_err(|e| format!("{}: log subscriber: {e}", l.name))?,
+        );
+    }
     let mut tokens = Vec::new();
     for l in links.iter() {
         tokens.push(
@@ -163,9 +212,30 @@ pub fn run(
         say(&format!("host {} ready {}", l.name, pid_list(&pids)));
     }
     let ended = Arc::new(AtomicBool::new(false));
+    // Each host's commands relay's channel (Zenoh samples, ports to make or drop).
+    let (in_tx, in_rx): (Vec<_>, Vec<_>) = links.iter().map(|_| mpsc::channel::<In>()).unzip();
     let mut watchers = Vec::new();
-    for l in links.iter() {
-        let (l2, e2) = (l.clone(), ended.clone());
+    for (l, tx) in links.iter().zip(&in_tx) {
+        // An agent of the host that ended by itself: gone for the world, as a kill.
+        let (name, first, last, tx2) = (l.name.clone(), l.first, l.last, tx.clone());
+        watchers.push(
+            l.sess
+                .declare_subscriber(wire::exit_key(run.as_str(), &l.name))
+                .callback(move |smp| {
+                    match wire::parse_exit(&smp.payload().to_bytes(), first, last) {
+                        Some((k, how)) => {
+                            let _ = tx2.send(In::Ports(k, false, None));
+                            say(&format!("exited {k} {how}"));
+                        }
+                        None => {
+                            eprintln!("skywriter-relay: {name}: dropped a malformed exit report")
+                        }
+                    }
+                })
+                .wait()
+                .map_err(|e| format!("{}: exit reports: {e}", l.name))?,
+        );
+        let (l2, e2, tx) = (l.clone(), ended.clone(), tx.clone());
         watchers.push(
             l.sess
                 .liveliness()
@@ -176,6 +246,11 @@ pub fn run(
                         && l2.alive.swap(false, Ordering::SeqCst)
                     {
                         l2.lost.fetch_add(1, Ordering::SeqCst);
+                        // Its agents are gone for the world too (no answer awaited:
+                        // this is Zenoh's callback).
+                        for k in l2.first..=l2.last {
+                            let _ = tx.send(In::Ports(k, false, None));
+                        }
                         say(&format!("lost {}", l2.name));
                     }
                 })
@@ -188,10 +263,11 @@ pub fn run(
     let mut threads = Vec::new();
     // Each host's commands into the world's iceoryx2 (ports ready before `ready`).
     let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
-    for hi in 0..links.len() {
+    for (hi, rx) in in_rx.into_iter().enumerate() {
         let (run, links, stop, tx) = (run.clone(), links.clone(), stop.clone(), ready_tx.clone());
+        let me = in_tx[hi].clone();
         threads.push(std::thread::spawn(move || {
-            if let Err(e) = host_in(&run, n, hi, &links, heartbeats, &stop, &tx) {
+            if let Err(e) = host_in(&run, n, hi, &links, heartbeats, &stop, &tx, me, rx) {
                 let _ = tx.send(Err(e.clone()));
                 eprintln!("skywriter-relay: {}: {e}", links[hi].name);
             }
@@ -261,16 +337,35 @@ pub fn run(
         match f.as_slice() {
             ["end"] => break,
             ["fault", id, op, k] => {
-                let a = match k
-                    .parse::<usize>()
-                    .ok()
-                    .and_then(|k| links.iter().find(|l| (l.first..=l.last).contains(&k)))
-                {
-                    Some(l) => ask(
-                        &l.sess,
-                        &wire::fault_key(run.as_str(), &l.name),
-                        &format!("{op} {k}"),
-                    ),
+                let a = match k.parse::<usize>().ok().and_then(|k| {
+                    links
+                        .iter()
+                        .position(|l| (l.first..=l.last).contains(&k))
+                        .map(|h| (h, k))
+                }) {
+                    Some((h, k)) => {
+                        let l = &links[h];
+                        let a = ask(
+                            &l.sess,
+                            &wire::fault_key(run.as_str(), &l.name),
+                            &format!("{op} {k}"),
+                        );
+                        // A killed agent's publisher goes, a restarted one's comes.
+                        let up = match *op {
+                            "kill" => Some(false),
+                            "restart" => Some(true),
+                            _ => None,
+                        };
+                        match up {
+                            Some(up) if a == "ok" || a.starts_with("ok ") => {
+                                match ports(&in_tx[h], k..=k, up) {
+                                    Ok(()) => a,
+                                    Err(e) => format!("err {op} {k}: {a}, but {e}"),
+                                }
+                            }
+                            _ => a,
+                        }
+                    }
                     None => format!("err satellite {k} is not on another host"),
                 };
                 say(&format!("answer {id} {a}"));
@@ -280,7 +375,12 @@ pub fn run(
                     Some(l) if l.alive.load(Ordering::SeqCst) => {
                         format!("err {name} is running its part of the run")
                     }
-                    Some(l) => match start(l, &run, &scen_text) {
+                    Some(l) => match reconnected(l)
+                        .and_then(|()| start(l, &run, &scen_text))
+                        .and_then(|pids| {
+                            let h = links.iter().position(|o| o.name == l.name).unwrap_or(0);
+                            ports(&in_tx[h], l.first..=l.last, true).map(|()| pids)
+                        }) {
                         Ok(pids) => {
                             l.alive.store(true, Ordering::SeqCst);
                             say(&format!("host {} ready {}", l.name, pid_list(&pids)));
@@ -318,9 +418,34 @@ pub fn run(
         .collect();
     say(&format!("stats {}", json!({ "hosts": per_host })));
     drop(watchers);
+    drop(logs);
     drop(tokens);
     Ok(())
 }
+
+/// Waits (at most [`RECONNECT`]) until the link's session is connected to its
+/// daemon again: Zenoh connects to the endpoint again by itself once a daemon listens
+/// there (`zconf::connect`'s retry periods).
+fn reconnected(l: &Link) -> Result<(), String> {
+    let t0 = std::time::Instant::now();
+    loop {
+        if l.sess.info().peers_zid().wait().next().is_some() {
+            return Ok(());
+        }
+        if t0.elapsed() >= RECONNECT {
+            return Err(format!(
+                "{}: not connected to a daemon at its endpoint within {:.0} s (is `skywriter host --listen …` running there again?)",
+                l.name,
+                RECONNECT.as_secs_f64()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// How long `restart-host` waits for the link to a daemon started again (the answer
+/// must reach `skywriter fault` within its 10 s).
+const RECONNECT: Duration = Duration::from_secs(5);
 
 /// A query with one text answer (a hand fault on a remote agent).
 fn ask(sess: &Session, key: &str, body: &str) -> String {
@@ -356,7 +481,9 @@ fn count(l: &Link, f: Foreign, key: &str) {
 }
 
 /// Host `hi`'s commands: Zenoh → the world's commands service, through publishers
-/// named `agent-k`; and on to the other hosts (heartbeats).
+/// named `agent-k` (one while agent k runs: [`In::Ports`]); and on to the other hosts
+/// (heartbeats).
+#[allow(clippy::too_many_arguments)]
 fn host_in(
     run: &RunId,
     n: usize,
@@ -365,6 +492,8 @@ fn host_in(
     heartbeats: bool,
     stop: &AtomicBool,
     ready: &mpsc::Sender<Result<(), String>>,
+    tx: mpsc::Sender<In>,
+    rx: mpsc::Receiver<In>,
 ) -> Result<(), String> {
     let l = &links[hi];
     let cfg = ipc::config(run, n)?;
@@ -375,9 +504,9 @@ fn host_in(
     )?;
     let cmd = ipc::commands_service(&node, run, n)?;
     let names: Vec<String> = (l.first..=l.last).map(ipc::agent_name).collect();
-    let pubs = names
+    let mut pubs = names
         .iter()
-        .map(|p| ipc::commands_publisher(&cmd, p))
+        .map(|p| ipc::commands_publisher(&cmd, p).map(Some))
         .collect::<Result<Vec<_>, _>>()?;
     let tell = Teller::many(&node, run, "commands", n, &names)?;
     // The other hosts' publishers for this host's commands (heartbeats).
@@ -392,12 +521,11 @@ fn host_in(
             }
         }
     }
-    let (tx, rx) = mpsc::channel::<(String, Vec<u8>)>();
     let _sub = l
         .sess
         .declare_subscriber(wire::ALL_DATA)
         .callback(move |s| {
-            let _ = tx.send((
+            let _ = tx.send(In::Sample(
                 s.key_expr().as_str().to_string(),
                 s.payload().to_bytes().into_owned(),
             ));
@@ -407,15 +535,38 @@ fn host_in(
     let _ = ready.send(Ok(()));
     while !stop.load(Ordering::SeqCst) {
         let (key, b) = match rx.recv_timeout(Duration::from_millis(200)) {
-            Ok(x) => x,
+            Ok(In::Sample(key, b)) => (key, b),
+            Ok(In::Ports(k, up, reply)) => {
+                let r = match k.checked_sub(l.first).filter(|i| *i < pubs.len()) {
+                    Some(i) if up && pubs[i].is_none() => {
+                        ipc::commands_publisher(&cmd, &names[i]).map(|p| pubs[i] = Some(p))
+                    }
+                    Some(i) => {
+                        if !up {
+                            pubs[i] = None;
+                        }
+                        Ok(())
+                    }
+                    None => Err(format!("satellite {k} is not on {}", l.name)),
+                };
+                if let Some(reply) = reply {
+                    let _ = reply.send(r);
+                }
+                continue;
+            }
             Err(mpsc::RecvTimeoutError::Timeout) => continue,
             Err(_) => break,
         };
         match wire::parse_key(&key, run.as_str(), n) {
             Ok(Key::Cmd(k)) if (l.first..=l.last).contains(&k) => {
                 match wire::decode_command(&b, k) {
+                    // A command of an agent that is gone for the world (killed, its
+                    // host lost): a straggler, not sent on.
+                    Ok(_) if pubs[k - l.first].is_none() => {}
                     Ok(c) => {
-                        let _ = pubs[k - l.first].send_copy(c);
+                        if let Some(p) = &pubs[k - l.first] {
+                            let _ = p.send_copy(c);
+                        }
                         tell.data()?;
                         for (j, v) in &fwd {
                             if links[*j].alive.load(Ordering::SeqCst) {

@@ -173,6 +173,8 @@ struct Part {
     /// the publisher id of each of this host's agents (index k − first).
     table: Vec<Pin>,
     pins: Arc<Mutex<Vec<u128>>>,
+    /// The session (each agent's stderr lines go to the launcher's side on it).
+    sess: Session,
 }
 
 impl Drop for Part {
@@ -182,8 +184,11 @@ impl Drop for Part {
 }
 
 impl Part {
+    /// Starts agent k; its stderr lines go to the part's agents.log and, each as it
+    /// comes, to the launcher's side (`wire::log_key`), which adds them to the run
+    /// directory's agents.log.
     fn start_agent(&self, k: usize) -> Result<Child, String> {
-        let log = std::fs::OpenOptions::new()
+        let mut log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(self.dir.join("agents.log"))
@@ -199,8 +204,24 @@ impl Part {
             .arg(std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(log);
-        procs::spawn(&mut c).map_err(|e| format!("cannot start skywriter-agent --sat {k}: {e}"))
+            .stderr(Stdio::piped());
+        let mut child = procs::spawn(&mut c)
+            .map_err(|e| format!("cannot start skywriter-agent --sat {k}: {e}"))?;
+        if let Some(err) = child.stderr.take() {
+            let (sess, key) = (self.sess.clone(), wire::log_key(&self.run, &self.host));
+            // Ends at the agent's end (its stderr's end of file).
+            std::thread::spawn(move || {
+                use std::io::{BufRead, Write};
+                for l in std::io::BufReader::new(err)
+                    .split(b'\n')
+                    .map_while(Result::ok)
+                {
+                    let _ = log.write_all(&l).and_then(|()| log.write_all(b"\n"));
+                    let _ = sess.put(key.as_str(), l).wait();
+                }
+            });
+        }
+        Ok(child)
     }
 
     /// Ends every agent still running (SIGTERM, then SIGKILL) and reaps it.
@@ -281,6 +302,7 @@ fn part(
         killed: vec![false; m],
         table: Vec::new(),
         pins: Arc::new(Mutex::new(vec![0; m])),
+        sess: sess.clone(),
     };
 
     // The stand-in for the world: its services and publishers first (the agents pin
@@ -429,7 +451,13 @@ fn part(
         let pubs: Vec<zenoh::pubsub::Publisher<'static>> = (p.first..=p.last)
             .map(|k| publisher(sess, wire::cmd_key(&run, k)))
             .collect::<Result<_, _>>()?;
-        std::thread::spawn(move || commands_out(&local, n, first, pins, pubs, stop))
+        let (rtx, rrx) = mpsc::channel();
+        let h = std::thread::spawn(move || commands_out(&local, n, first, pins, pubs, stop, rtx));
+        // Its subscriber must exist before the first estimates reach the agents: a
+        // command sent before it would be lost (iceoryx2 keeps no history of it).
+        rrx.recv_timeout(Duration::from_secs(30))
+            .map_err(|_| "the commands relay did not start".to_string())??;
+        h
     };
     let pids = p.pids();
     let _ = answer.send(Ok(json!({
@@ -506,10 +534,29 @@ fn part(
             break "the launcher's end of the link never showed up".into();
         }
         // Reap agents that ended; the part ends when all have (after the END rows, or
-        // all killed by hand).
-        for c in p.agents.iter_mut() {
-            if let Some(Ok(Some(_))) = c.as_mut().map(|c| c.try_wait()) {
+        // all killed by hand). One that ended by itself during the run (somebody's
+        // signal, a crash) is a fault like a kill: the launcher's side is told (it
+        // records it; the agent can be restarted).
+        for (i, c) in p.agents.iter_mut().enumerate() {
+            if let Some(Ok(Some(st))) = c.as_mut().map(|c| c.try_wait()) {
                 *c = None;
+                if !ended && !p.killed[i] {
+                    use std::os::unix::process::ExitStatusExt;
+                    let how = match (st.signal(), st.code()) {
+                        (Some(sig), _) => format!("signal {sig}"),
+                        (None, Some(code)) => format!("status {code}"),
+                        (None, None) => "status -1".to_string(),
+                    };
+                    p.killed[i] = true;
+                    let k = p.first + i;
+                    eprintln!(
+                        "skywriter host: run {} ({}): agent {k} ended by itself ({how})",
+                        p.run, p.host
+                    );
+                    let _ = sess
+                        .put(wire::exit_key(&p.run, &p.host), format!("{k} {how}"))
+                        .wait();
+                }
             }
         }
         let running = p.agents.iter().filter(|c| c.is_some()).count();
@@ -604,6 +651,7 @@ fn commands_out(
     pins: Arc<Mutex<Vec<u128>>>,
     pubs: Vec<zenoh::pubsub::Publisher<'static>>,
     stop: Arc<AtomicBool>,
+    ready: mpsc::Sender<Result<(), String>>,
 ) {
     let r = (|| -> Result<(), String> {
         let cfg = ipc::config(local, n)?;
@@ -615,6 +663,7 @@ fn commands_out(
         let cmd = ipc::commands_service(&node, local, n)?;
         let waiter = Waiter::new(&node, local, "commands", n, "relay")?;
         let sub = ipc::commands_subscriber(&cmd)?;
+        let _ = ready.send(Ok(()));
         let mut other = 0u64;
         while !stop.load(Ordering::SeqCst) {
             if waiter.wait(Duration::from_millis(100))? == Woke::Signal {
@@ -644,6 +693,7 @@ fn commands_out(
         Ok(())
     })();
     if let Err(e) = r {
+        let _ = ready.send(Err(e.clone()));
         eprintln!("skywriter host: commands relay: {e}");
     }
 }

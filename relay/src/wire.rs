@@ -50,6 +50,49 @@ pub fn fault_key(run: &str, host: &str) -> String {
     format!("{CTL}/{run}/{host}/fault")
 }
 
+/// The key on which `host`'s daemon sends its agents' stderr lines of run `run`, one
+/// line a sample (the bridge writes them to the run directory's agents.log).
+pub fn log_key(run: &str, host: &str) -> String {
+    format!("{CTL}/{run}/{host}/log")
+}
+
+/// The key on which `host`'s daemon says that one of its agents of run `run` ended
+/// by itself during the run (a signal somebody sent it, a crash): `K HOW`, e.g.
+/// `4 signal 15` (the launcher records it as a fault, as for a local agent).
+pub fn exit_key(run: &str, host: &str) -> String {
+    format!("{CTL}/{run}/{host}/exit")
+}
+
+/// `K HOW` of an [`exit_key`] sample, checked: K in `first..=last`, HOW `signal N` or
+/// `status N`.
+pub fn parse_exit(b: &[u8], first: usize, last: usize) -> Option<(usize, String)> {
+    let t = std::str::from_utf8(b).ok()?;
+    let f: Vec<&str> = t.split(' ').collect();
+    match f.as_slice() {
+        [k, how @ ("signal" | "status"), v] if v.parse::<i32>().is_ok() => {
+            let k = k
+                .parse::<usize>()
+                .ok()
+                .filter(|k| (first..=last).contains(k))?;
+            Some((k, format!("{how} {v}")))
+        }
+        _ => None,
+    }
+}
+
+/// At most this many bytes of one log line cross (a longer one is cut).
+pub const LOG_LINE_MAX: usize = 2000;
+
+/// One log line as the launcher's side writes it: valid UTF-8 (lossy), no control
+/// characters (a tab is a space), at most [`LOG_LINE_MAX`] bytes.
+pub fn clean_log_line(b: &[u8]) -> String {
+    let t = String::from_utf8_lossy(&b[..b.len().min(LOG_LINE_MAX)]);
+    t.chars()
+        .map(|c| if c == '\t' { ' ' } else { c })
+        .filter(|c| !c.is_control())
+        .collect()
+}
+
 /// The bridge's liveliness token of run `run` (the daemon ends the run when it goes).
 pub fn bridge_token(run: &str) -> String {
     format!("{CTL}/{run}/bridge")
@@ -355,6 +398,42 @@ impl Dropped {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_exit_report_names_one_of_the_hosts_satellites() {
+        assert_eq!(
+            parse_exit(b"4 signal 15", 3, 5),
+            Some((4, "signal 15".into()))
+        );
+        assert_eq!(
+            parse_exit(b"5 status 3", 3, 5),
+            Some((5, "status 3".into()))
+        );
+        for bad in [
+            &b"2 signal 15"[..],
+            b"6 signal 9",
+            b"4 signal x",
+            b"4 boom 1",
+            b"4 signal 9 x",
+            b"\xff",
+        ] {
+            assert_eq!(parse_exit(bad, 3, 5), None, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn a_log_line_arrives_as_one_printable_line() {
+        assert_eq!(
+            clean_log_line(b"skywriter-agent 4: ended by signal 15"),
+            "skywriter-agent 4: ended by signal 15"
+        );
+        // Another line smuggled in, terminal escapes, a tab, invalid UTF-8.
+        assert_eq!(
+            clean_log_line(b"a\nlost b\x1b[2J\tc\xff"),
+            "alost b[2J c\u{fffd}"
+        );
+        assert_eq!(clean_log_line(&[b'x'; 5000]).len(), LOG_LINE_MAX);
+    }
     use msgs::ipc::{encode_sample, sample_len, RowOut};
     use msgs::types::Estimate;
     use msgs::Peer;

@@ -48,6 +48,14 @@ pub fn connect(endpoint: &str, file: Option<&Path>) -> Result<Session, String> {
         .map_err(|e| e.to_string())?;
     c.insert_json5("connect/exit_on_failure", "true")
         .map_err(|e| e.to_string())?;
+    // A link lost is tried again (Zenoh does it by itself) every 0.25 s at first, at
+    // most every 1 s (Zenoh's defaults: 1 s, 4 s), so that a daemon started again is
+    // connected again within a second (`fault … restart-host`).
+    c.insert_json5(
+        "connect/retry",
+        r#"{"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}"#,
+    )
+    .map_err(|e| format!("zenoh config connect/retry: {e}"))?;
     zenoh::open(c)
         .wait()
         .map_err(|e| format!("cannot connect to {endpoint}: {e}"))

@@ -754,3 +754,961 @@ fn a_link_cut_mid_run_is_recorded_and_both_sides_clean_up() {
     drop(d);
     let _ = fs::remove_dir_all(&dir);
 }
+
+/// `pids.json` of a run directory once `ok` holds for it (`limit`: a hang guard).
+fn wait_pids(dir: &Path, what: &str, ok: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+    let t0 = Instant::now();
+    loop {
+        if let Ok(t) = fs::read_to_string(dir.join("pids.json")) {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&t) {
+                if ok(&v) {
+                    return v;
+                }
+            }
+        }
+        assert!(
+            t0.elapsed() < HANG,
+            "pids.json of {}: never {what}",
+            dir.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn stepping(v: &serde_json::Value) -> bool {
+    v["stepping"] == true
+}
+
+/// `skywriter fault DIR ARGS…`: (success, stdout + stderr).
+fn fault_cmd(dir: &Path, args: &[&str]) -> (bool, String) {
+    let out = Command::new(skywriter())
+        .arg("fault")
+        .arg(dir)
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+/// The daemon's `dropped {…}` counts of run `run`'s part (its end line).
+fn part_dropped(d: &mut Proc, run: &str) -> serde_json::Value {
+    let end = d.wait_line(
+        &format!("run {run} (b): the run is over"),
+        Duration::from_secs(60),
+    );
+    serde_json::from_str(end.split("dropped ").nth(1).unwrap()).unwrap()
+}
+
+/// The launcher's pid, from its run id `skyw-<pid>-…`.
+fn launcher_pid(run: &str) -> u32 {
+    run.split('-').nth(1).unwrap().parse().unwrap()
+}
+
+/// Two launchers, one daemon, both runs on it at once (both parts named `b`, so only
+/// the run id in the keys tells them apart), of different swarms (6 and 5 pixels):
+/// each truth.csv is byte-identical to its own `--in-process` run, each part of the
+/// daemon dropped the other run's samples as `run` and nothing else, and nothing of
+/// either run is left.
+#[test]
+fn two_runs_through_one_daemon_at_once_do_not_cross() {
+    let t0 = Instant::now();
+    let port = free_port();
+    let mut d = daemon(port);
+    let dir = tmp_dir("two");
+    let (da, db) = (dir.join("a"), dir.join("b"));
+    fs::create_dir_all(&da).unwrap();
+    fs::create_dir_all(&db).unwrap();
+    let ha = hosts_file(&da, port, 3, 5);
+    let hb = hosts_file(&db, port, 1, 3);
+    let set_a = SMALL;
+    let set_b = [
+        "sim.duration_h=1",
+        "image.pixels=[[0,0],[500,0],[0,500],[500,500],[1000,250]]",
+        "sim.deadline_ms=5000",
+    ];
+    for (out, set) in [(da.join("inproc"), &set_a), (db.join("inproc"), &set_b)] {
+        assert!(run_cmd(&out, set, &["--in-process"])
+            .status()
+            .unwrap()
+            .success());
+    }
+    let (ra, rb) = (da.join("hosts"), db.join("hosts"));
+    let mut la = Proc::spawn(run_cmd(
+        &ra,
+        &set_a,
+        &["--hosts", ha.to_str().unwrap(), "--pace", "20"],
+    ));
+    let pa = wait_pids(&ra, "stepping", stepping);
+    // Run a waits (paused, its part alive) until b steps too: they overlap for sure.
+    assert!(fault_cmd(&ra, &["pause"]).0);
+    let mut lb = Proc::spawn(run_cmd(
+        &rb,
+        &set_b,
+        &["--hosts", hb.to_str().unwrap(), "--pace", "20"],
+    ));
+    let pb = wait_pids(&rb, "stepping", stepping);
+    assert!(fault_cmd(&ra, &["resume"]).0);
+    for (l, what) in [(&mut la, "a"), (&mut lb, "b")] {
+        let st = l.wait(HANG);
+        let err = l.text();
+        assert!(st.success(), "run {what} failed ({st}): {err}");
+    }
+    for (base, out) in [(&da, &ra), (&db, &rb)] {
+        let s = summary(out);
+        assert_eq!(s["missed_commands"], 0, "{}", out.display());
+        assert!(
+            fs::read(base.join("inproc/truth.csv")).unwrap()
+                == fs::read(out.join("truth.csv")).unwrap(),
+            "{}: truth.csv differs from its own --in-process run",
+            out.display()
+        );
+        // The launcher's end got nothing foreign but other runs' samples.
+        let dr = &s["hosts"]["links"][0]["dropped"];
+        assert_eq!(dr["total"], dr["by_reason"]["run"], "{dr}");
+    }
+    for p in [&pa, &pb] {
+        let run = p["run_id"].as_str().unwrap();
+        // Each part saw the other run's traffic (the same session, `skyw/**`) and
+        // dropped it as another run's; nothing else was dropped.
+        let dr = part_dropped(&mut d, run);
+        assert!(dr["by_reason"]["run"].as_u64().unwrap() >= 1, "{run}: {dr}");
+        assert_eq!(dr["total"], dr["by_reason"]["run"], "{run}: {dr}");
+        d.wait_line(
+            &format!("run {run} (b) ended; removed"),
+            Duration::from_secs(60),
+        );
+        assert_eq!(
+            files_of(launcher_pid(run)),
+            Vec::<String>::new(),
+            "files of {run} left"
+        );
+    }
+    assert_eq!(files_of(d.pid()), Vec::<String>::new(), "daemon files left");
+    assert_eq!(
+        children_of(d.pid()),
+        Vec::<u32>::new(),
+        "daemon agents left"
+    );
+    let _ = fs::remove_dir_all(&dir);
+    eprintln!(
+        "two runs through one daemon: {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+/// `skywriter check SCENARIO --hosts`: where each satellite runs and whether each
+/// daemon answers; a dead endpoint is named and makes the exit non-zero.
+#[test]
+fn check_hosts_says_where_each_satellite_runs_and_who_answers() {
+    let port = free_port();
+    let _d = daemon(port);
+    let dead = free_port();
+    let dir = tmp_dir("check");
+    let check = |hosts: &Path| {
+        let out = Command::new(skywriter())
+            .arg("check")
+            .arg(SCENARIO)
+            .args(["--set", SMALL[1], "--hosts"])
+            .arg(hosts)
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).to_string(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    let good = hosts_file(&dir, port, 3, 5);
+    let (ok, out, err) = check(&good);
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("hosts      3 on this machine (0–2)"), "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.contains(" on b at "))
+        .unwrap_or_default();
+    assert!(
+        line.contains(&format!("3 on b at tcp/127.0.0.1:{port}: satellites 3–5: ok: skywriter host, protocol version {}", msgs::ipc::PROTOCOL_VERSION)),
+        "{out}"
+    );
+    // One answering daemon and one endpoint nobody listens on.
+    let both = dir.join("both.toml");
+    fs::write(
+        &both,
+        format!(
+            "[[host]]\nname = \"b\"\nconnect = \"tcp/127.0.0.1:{port}\"\nsatellites = [4, 5]\n\
+             [[host]]\nname = \"gone\"\nconnect = \"tcp/127.0.0.1:{dead}\"\nsatellites = [1, 2]\n"
+        ),
+    )
+    .unwrap();
+    let t = Instant::now();
+    let (ok, out, err) = check(&both);
+    assert!(!ok, "a dead endpoint must fail the check: {out}{err}");
+    assert!(out.contains("hosts      2 on this machine (0, 3)"), "{out}");
+    assert!(
+        out.contains("2 on b at") && out.contains("satellites 4–5: ok: skywriter host"),
+        "{out}"
+    );
+    let g = out
+        .lines()
+        .find(|l| l.contains(" on gone at "))
+        .unwrap_or_default();
+    assert!(
+        g.contains(&format!(
+            "2 on gone at tcp/127.0.0.1:{dead}: satellites 1–2: NOT ANSWERING"
+        )),
+        "{out}"
+    );
+    assert!(err.contains("gone did not answer"), "{err}");
+    eprintln!(
+        "check --hosts with a dead endpoint: {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+    let _ = fs::remove_dir_all(&dir);
+}
+
+/// A scenario file: the ipm scenario with `set` and `faults`.
+fn scenario_file(dir: &Path, set: &[&str], faults: Vec<msgs::scenario::Fault>) -> PathBuf {
+    let sets: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    let mut s = msgs::Scenario::from_file(Path::new(SCENARIO), &sets).unwrap();
+    s.faults = faults;
+    let p = dir.join("scenario.toml");
+    fs::write(&p, s.to_toml()).unwrap();
+    p
+}
+
+fn fault(at_h: f64, sat: usize, action: msgs::scenario::FaultAction) -> msgs::scenario::Fault {
+    msgs::scenario::Fault {
+        at_h,
+        sat,
+        action,
+        duration_h: None,
+        delay_ms: None,
+        groups: None,
+    }
+}
+
+fn missed(s: &serde_json::Value) -> Vec<u64> {
+    s["missed_by_agent"]
+        .as_array()
+        .expect("missed_by_agent")
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect()
+}
+
+/// Deadlines the world waited in vain for agent k (world.log's `step S: deadline …
+/// missed by agents K, …` lines; missed_by_agent also counts the steps of an agent
+/// known dead, for which nothing is waited).
+fn deadline_misses(out: &Path, k: usize) -> usize {
+    let w = fs::read_to_string(out.join("world.log")).unwrap();
+    w.lines()
+        .filter_map(|l| l.split("missed by agents ").nth(1))
+        .filter(|r| {
+            r.split(" (gone")
+                .next()
+                .unwrap_or("")
+                .split(", ")
+                .any(|x| x.trim() == k.to_string())
+        })
+        .count()
+}
+
+/// summary.json's faults with `action`.
+fn faults_of<'a>(s: &'a serde_json::Value, action: &str) -> Vec<&'a serde_json::Value> {
+    s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["action"] == action)
+        .collect()
+}
+
+fn run_file(scen: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(skywriter());
+    c.arg("run").arg(scen).arg("--out").arg(out).arg("-q");
+    c.args(extra);
+    c
+}
+
+/// Scheduled kills of a remote agent (4, on the daemon) and of a local one (1): the
+/// world orders each, expects nothing of it afterwards (the bridge drops its publisher
+/// for the remote one, so the world's dead-node check finds it gone at once) and the
+/// run is the `--in-process` run of the same faults bit for bit, without one missed
+/// command.
+#[test]
+fn a_scheduled_kill_of_a_remote_agent_is_the_in_process_kill() {
+    use msgs::scenario::FaultAction::Kill;
+    let t0 = Instant::now();
+    let port = free_port();
+    let mut d = daemon(port);
+    let dir = tmp_dir("kill");
+    let hosts = hosts_file(&dir, port, 3, 5);
+    let scen = scenario_file(
+        &dir,
+        &["sim.duration_h=2", SMALL[1], SMALL[2]],
+        vec![fault(0.5, 4, Kill), fault(1.0, 1, Kill)],
+    );
+    let (a, b) = (dir.join("inproc"), dir.join("hosts"));
+    assert!(run_file(&scen, &a, &["--in-process"])
+        .status()
+        .unwrap()
+        .success());
+    let mut l = Proc::spawn(run_file(&scen, &b, &["--hosts", hosts.to_str().unwrap()]));
+    let st = l.wait(HANG);
+    let err = l.text();
+    assert!(st.success(), "skywriter run --hosts failed ({st}): {err}");
+    let (si, sh) = (summary(&a), summary(&b));
+    let kills = faults_of(&sh, "kill");
+    assert_eq!(kills.len(), 2, "{}", sh["faults"]);
+    for f in &kills {
+        assert_eq!(f["result"], "ok", "{f}");
+        // Its ports went (the remote one's: the bridge's publisher for it).
+        assert!(f["cleaned_after_s"].is_f64(), "{f}");
+    }
+    assert_eq!(sh["missed_commands"], 0, "no deadline waited for a kill");
+    assert_eq!(missed(&sh)[4], 90);
+    assert_eq!(missed(&sh), missed(&si));
+    assert!(
+        fs::read(a.join("truth.csv")).unwrap() == fs::read(b.join("truth.csv")).unwrap(),
+        "truth.csv differs from the same kills --in-process"
+    );
+    let run = wait_pids(&b, "ended", |v| v["running"] == false)["run_id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    d.wait_line(
+        &format!("run {run} (b) ended; removed"),
+        Duration::from_secs(60),
+    );
+    assert_eq!(
+        children_of(d.pid()),
+        Vec::<u32>::new(),
+        "daemon agents left"
+    );
+    assert_eq!(files_of(launcher_pid(&run)), Vec::<String>::new());
+    let _ = fs::remove_dir_all(&dir);
+    eprintln!("scheduled remote kill: {:.1} s", t0.elapsed().as_secs_f64());
+}
+
+/// Scheduled stop (15 steps) and kill + restart of remote agents: each carried out on
+/// the daemon and recorded; the stopped one misses about its 15 steps, the killed one
+/// costs no deadline and the restarted one answers again (as local agents do in
+/// launcher/tests/it/faults.rs), the other agents miss next to nothing.
+#[test]
+fn scheduled_stop_and_restart_of_remote_agents() {
+    use msgs::scenario::FaultAction::{Kill, Restart, Stop};
+    let t0 = Instant::now();
+    let port = free_port();
+    let _d = daemon(port);
+    let dir = tmp_dir("restart");
+    let hosts = hosts_file(&dir, port, 3, 5);
+    let mut stop = fault(0.5, 5, Stop);
+    stop.duration_h = Some(0.25);
+    let scen = scenario_file(
+        &dir,
+        &["sim.duration_h=2", SMALL[1], "sim.deadline_ms=300"],
+        vec![fault(0.5, 4, Kill), fault(1.0, 4, Restart), stop],
+    );
+    let out = dir.join("hosts");
+    let mut l = Proc::spawn(run_file(&scen, &out, &["--hosts", hosts.to_str().unwrap()]));
+    let st = l.wait(HANG);
+    let err = l.text();
+    assert!(st.success(), "skywriter run --hosts failed ({st}): {err}");
+    let s = summary(&out);
+    let one = |a: &str| {
+        let v = faults_of(&s, a);
+        assert_eq!(v.len(), 1, "{a}: {}", s["faults"]);
+        v[0].clone()
+    };
+    let (k, r, sp, c) = (one("kill"), one("restart"), one("stop"), one("cont"));
+    for (f, sat, step) in [(&k, 4, 30), (&r, 4, 60), (&sp, 5, 30), (&c, 5, 45)] {
+        assert_eq!(
+            (f["sat"].as_u64(), f["step"].as_u64()),
+            (Some(sat), Some(step)),
+            "{f}"
+        );
+        assert_eq!(f["result"], "ok", "{f}");
+    }
+    assert!(r["rejoined_after_s"].is_f64(), "{r}");
+    let m = missed(&s);
+    // Dead for steps 30..60 (a kill alone would miss 90), then answering again;
+    // stopped for steps 30..45.
+    assert!((30..=40).contains(&m[4]), "{m:?}");
+    assert!((14..=25).contains(&m[5]), "{m:?}");
+    for (i, x) in m.iter().enumerate() {
+        if i != 4 && i != 5 {
+            assert!(*x <= 5, "agent {i} missed {x}: {m:?}");
+        }
+    }
+    // The world waited no deadline for the announced kill's 30 dead steps.
+    let d4 = deadline_misses(&out, 4);
+    assert!(
+        d4 + 30 <= m[4] as usize,
+        "agent 4: {d4} deadlines waited, {m:?}"
+    );
+    // The restarted agent's process is a new one on the daemon.
+    let p: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("pids.json")).unwrap()).unwrap();
+    assert!(p["remote_agents"][4].is_u64(), "{p}");
+    let _ = fs::remove_dir_all(&dir);
+    eprintln!(
+        "scheduled remote stop and restart: {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+/// The state letter of process `pid` (`/proc/PID/stat`: R, S, T, …).
+fn proc_state(pid: u64) -> Option<char> {
+    let t = fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    t.rsplit(')')
+        .next()?
+        .split_whitespace()
+        .next()?
+        .chars()
+        .next()
+}
+
+/// By hand on a remote agent: `skywriter fault DIR stop|cont|kill|restart 4` are
+/// carried out on its machine (the process stops, goes on, dies, a new one runs), each
+/// recorded in summary.json `faults` with its host; a SIGTERM sent straight to a remote
+/// agent's pid is a fault too (recorded with its signal), and that agent's stderr line
+/// comes back to the run directory's agents.log.
+#[test]
+fn faults_by_hand_on_a_remote_agent() {
+    let t0 = Instant::now();
+    let port = free_port();
+    let d = daemon(port);
+    let dir = tmp_dir("hand");
+    let hosts = hosts_file(&dir, port, 3, 5);
+    let out = dir.join("hosts");
+    let set = ["sim.duration_h=4", SMALL[1], "sim.deadline_ms=300"];
+    let mut l = Proc::spawn(run_cmd(
+        &out,
+        &set,
+        &["--hosts", hosts.to_str().unwrap(), "--pace", "20"],
+    ));
+    let p = wait_pids(&out, "stepping", stepping);
+    let pid4 = p["remote_agents"][4].as_u64().unwrap();
+    let ok = |args: &[&str]| {
+        let (ok, text) = fault_cmd(&out, args);
+        assert!(ok, "skywriter fault {args:?}: {text}");
+    };
+    ok(&["stop", "4"]);
+    assert_eq!(
+        proc_state(pid4),
+        Some('T'),
+        "agent 4 ({pid4}) is not stopped"
+    );
+    ok(&["cont", "4"]);
+    assert_ne!(
+        proc_state(pid4),
+        Some('T'),
+        "agent 4 ({pid4}) still stopped"
+    );
+    let (ok_r, text) = fault_cmd(&out, &["restart", "4"]);
+    assert!(
+        !ok_r && text.contains("is running"),
+        "restart of a running agent: {text}"
+    );
+    ok(&["kill", "4"]);
+    let t = Instant::now();
+    while alive(pid4 as u32) && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(!alive(pid4 as u32), "agent 4 ({pid4}) survived its kill");
+    ok(&["restart", "4"]);
+    let p = wait_pids(&out, "agent 4 restarted", |v| {
+        v["remote_agents"][4].as_u64().is_some_and(|x| x != pid4)
+    });
+    let new4 = p["remote_agents"][4].as_u64().unwrap() as u32;
+    assert!(
+        children_of(d.pid()).contains(&new4),
+        "{new4} is not the daemon's"
+    );
+    // Somebody's SIGTERM to remote agent 5, straight to its pid.
+    let pid5 = p["remote_agents"][5].as_u64().unwrap() as u32;
+    kill(pid5, libc::SIGTERM);
+    wait_pids(&out, "agent 5 gone", |v| v["remote_agents"][5].is_null());
+    let st = l.wait(HANG);
+    let err = l.text();
+    assert!(st.success(), "skywriter run --hosts failed ({st}): {err}");
+    let s = summary(&out);
+    // Every request is recorded with its host and result, the refused one too.
+    let by_hand: Vec<(String, String)> = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["sat"] == 4)
+        .map(|f| {
+            assert_eq!(
+                (&f["host"], &f["source"]),
+                (&"b".into(), &"manual".into()),
+                "{f}"
+            );
+            let r = f["result"].as_str().unwrap();
+            let r = if r.contains("is running") {
+                "refused"
+            } else {
+                r
+            };
+            (f["action"].as_str().unwrap().to_string(), r.to_string())
+        })
+        .collect();
+    let want: Vec<(String, String)> = [
+        ("stop", "ok"),
+        ("cont", "ok"),
+        ("restart", "refused"),
+        ("kill", "ok"),
+        ("restart", "ok"),
+    ]
+    .iter()
+    .map(|(a, r)| (a.to_string(), r.to_string()))
+    .collect();
+    assert_eq!(by_hand, want, "{}", s["faults"]);
+    let f5 = faults_of(&s, "kill")
+        .into_iter()
+        .find(|f| f["sat"] == 5)
+        .cloned();
+    let f5 = f5.unwrap_or_else(|| panic!("no fault for agent 5: {}", s["faults"]));
+    assert_eq!(
+        (&f5["source"], &f5["host"]),
+        (&"signal 15".into(), &"b".into()),
+        "{f5}"
+    );
+    // The world found the dead remote agent gone after one deadline (the bridge
+    // dropped its publisher), not one per step: it waits for agent 5 at most once.
+    let m = missed(&s);
+    assert!(m[5] > 20, "agent 5 ended early: {m:?}");
+    assert!(
+        deadline_misses(&out, 5) <= 1,
+        "{}",
+        fs::read_to_string(out.join("world.log")).unwrap()
+    );
+    let world = fs::read_to_string(out.join("world.log")).unwrap();
+    assert!(
+        world.contains("gone: 4") && world.contains("gone: 5"),
+        "{world}"
+    );
+    // Agent 5's last words, from its machine.
+    let agents = fs::read_to_string(out.join("agents.log")).unwrap();
+    assert!(
+        agents.contains("skywriter-agent 5: ended by signal 15"),
+        "agents.log:\n{agents}"
+    );
+    let _ = fs::remove_dir_all(&dir);
+    eprintln!(
+        "faults by hand on a remote agent: {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+/// The daemon SIGKILLed mid-run, then started again on the same endpoint: `skywriter
+/// fault DIR restart-host b` gives it its agents again, they answer again and the run
+/// completes; summary.json records the loss and the restart.
+#[test]
+fn a_lost_host_restarted_by_hand_gets_its_agents_back() {
+    let t0 = Instant::now();
+    let port = free_port();
+    let mut d = daemon(port);
+    let dir = tmp_dir("rehost");
+    let hosts = hosts_file(&dir, port, 4, 5);
+    let out = dir.join("run");
+    let set = ["sim.duration_h=4", SMALL[1], "sim.deadline_ms=300"];
+    let mut l = Proc::spawn(run_cmd(
+        &out,
+        &set,
+        &["--hosts", hosts.to_str().unwrap(), "--pace", "20"],
+    ));
+    let p = wait_pids(&out, "stepping", stepping);
+    let old = [
+        p["remote_agents"][4].as_u64().unwrap(),
+        p["remote_agents"][5].as_u64().unwrap(),
+    ];
+    kill(d.pid(), libc::SIGKILL);
+    let _ = d.wait(Duration::from_secs(30));
+    wait_pids(&out, "host b lost", |v| v["remote_agents"][4].is_null());
+    let d2 = daemon(port);
+    let (ok, text) = fault_cmd(&out, &["restart-host", "b"]);
+    assert!(ok, "restart-host b: {text}");
+    let p = wait_pids(&out, "b's agents back", |v| v["remote_agents"][4].is_u64());
+    let new: Vec<u32> = (4..=5)
+        .map(|k| p["remote_agents"][k].as_u64().unwrap() as u32)
+        .collect();
+    assert!(
+        new.iter().all(|x| !old.contains(&(*x as u64))),
+        "{old:?} → {new:?}"
+    );
+    let kids = children_of(d2.pid());
+    assert!(
+        new.iter().all(|x| kids.contains(x)),
+        "{new:?} are not the new daemon's {kids:?}"
+    );
+    // A second restart of a running host is refused.
+    let (ok, text) = fault_cmd(&out, &["restart-host", "b"]);
+    assert!(!ok && text.contains("is running its part"), "{text}");
+    let st = l.wait(HANG);
+    let err = l.text();
+    assert!(st.success(), "the run must complete ({st}): {err}");
+    let s = summary(&out);
+    let lost = faults_of(&s, "host-lost");
+    let back = faults_of(&s, "restart-host");
+    assert_eq!((lost.len(), back.len()), (1, 2), "{}", s["faults"]);
+    assert_eq!(back[0]["result"], "ok", "{}", back[0]);
+    assert!(
+        back[1]["result"].as_str().unwrap().contains("is running"),
+        "{}",
+        back[1]
+    );
+    let (tl, tb) = (
+        lost[0]["step"].as_u64().unwrap(),
+        back[0]["step"].as_u64().unwrap(),
+    );
+    assert!(tl <= tb && tb < 240, "lost at {tl}, back at {tb}");
+    // Gone for the world after one deadline (the bridge dropped their publishers),
+    // not waited for at every step they were away; answering again after the restart.
+    let world = fs::read_to_string(out.join("world.log")).unwrap();
+    for k in [4, 5] {
+        assert!(deadline_misses(&out, k) <= 2, "agent {k}:\n{world}");
+    }
+    assert!(world.contains("gone: 4, 5"), "{world}");
+    // Without a command from the loss until about the restart (as a local agent's
+    // restart, launcher/tests/it/faults.rs: at most 10 steps more), not to the end.
+    let m = missed(&s);
+    assert!(m[4] <= tb - tl + 10, "lost at {tl}, back at {tb}: {m:?}");
+    // The link's statistics count the loss.
+    assert_eq!(s["hosts"]["links"][0]["lost"], 1, "{}", s["hosts"]);
+    drop(d2);
+    drop(d);
+    let _ = fs::remove_dir_all(&dir);
+    eprintln!("lost host restarted: {:.1} s", t0.elapsed().as_secs_f64());
+}
+
+/// Runs `openssl ARGS…` in `dir`; panics with its output when it fails.
+fn openssl(dir: &Path, args: &[&str]) {
+    let out = Command::new("openssl")
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("openssl (the TLS test makes its certificates with it)");
+    assert!(
+        out.status.success(),
+        "openssl {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A test CA and, signed by it, `NAME-cert.pem` / `NAME-key.pem` with common name
+/// `cn` (and the names of loopback), in `dir`.
+fn certificates(dir: &Path, leaves: &[(&str, &str)]) {
+    let ec = [
+        "-newkey",
+        "ec",
+        "-pkeyopt",
+        "ec_paramgen_curve:prime256v1",
+        "-nodes",
+    ];
+    let mut a = vec!["req", "-x509"];
+    a.extend(ec);
+    a.extend([
+        "-keyout",
+        "ca-key.pem",
+        "-out",
+        "ca.pem",
+        "-days",
+        "2",
+        "-subj",
+        "/CN=skyw-test-ca",
+    ]);
+    openssl(dir, &a);
+    fs::write(
+        dir.join("leaf.ext"),
+        "subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\nkeyUsage=digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\n",
+    )
+    .unwrap();
+    for (name, cn) in leaves {
+        let (key, csr, cert, subj) = (
+            format!("{name}-key.pem"),
+            format!("{name}.csr"),
+            format!("{name}-cert.pem"),
+            format!("/CN={cn}"),
+        );
+        let mut a = vec!["req"];
+        a.extend(ec);
+        a.extend(["-keyout", &key, "-out", &csr, "-subj", &subj]);
+        openssl(dir, &a);
+        openssl(
+            dir,
+            &[
+                "x509",
+                "-req",
+                "-in",
+                &csr,
+                "-CA",
+                "ca.pem",
+                "-CAkey",
+                "ca-key.pem",
+                "-CAcreateserial",
+                "-out",
+                &cert,
+                "-days",
+                "2",
+                "-extfile",
+                "leaf.ext",
+            ],
+        );
+    }
+}
+
+/// The `tls` block of a Zenoh configuration (docs/multihost.md): listening with
+/// `listen` = (cert, key), or connecting with `connect`.
+fn tls_config(dir: &Path, listen: Option<&str>, connect: Option<&str>, acl: bool) -> String {
+    let p = |f: String| format!("{:?}", dir.join(f).display().to_string());
+    let mut tls = vec![
+        format!("root_ca_certificate: {}", p("ca.pem".into())),
+        "enable_mtls: true".to_string(),
+        "verify_name_on_connect: true".to_string(),
+    ];
+    if let Some(n) = listen {
+        tls.push(format!(
+            "listen_certificate: {}",
+            p(format!("{n}-cert.pem"))
+        ));
+        tls.push(format!("listen_private_key: {}", p(format!("{n}-key.pem"))));
+    }
+    if let Some(n) = connect {
+        tls.push(format!(
+            "connect_certificate: {}",
+            p(format!("{n}-cert.pem"))
+        ));
+        tls.push(format!(
+            "connect_private_key: {}",
+            p(format!("{n}-key.pem"))
+        ));
+    }
+    let acl = if acl {
+        r#",
+  access_control: {
+    enabled: true,
+    default_permission: "deny",
+    rules: [{ id: "skyw", permission: "allow", flows: ["ingress", "egress"],
+              messages: ["put", "query", "reply", "declare_subscriber", "declare_queryable",
+                         "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"],
+              key_exprs: ["skyw/**", "skywctl/**"] }],
+    subjects: [{ id: "launcher", cert_common_names: ["skywriter-launcher"] }],
+    policies: [{ rules: ["skyw"], subjects: ["launcher"] }],
+  }"#
+    } else {
+        ""
+    };
+    format!(
+        "{{\n  transport: {{ link: {{ tls: {{\n    {}\n  }} }} }}{acl}\n}}\n",
+        tls.join(",\n    ")
+    )
+}
+
+/// Zenoh's TLS with mutual certificates and the access-control list of
+/// docs/multihost.md, over loopback, with certificates made for the test: `check
+/// --hosts` and a whole run over TLS work (truth.csv byte-identical to
+/// `--in-process`); a plain-TCP client, a TLS client without a certificate and one
+/// whose certificate has another common name get no answer from the daemon.
+#[test]
+fn a_run_over_tls_with_access_control_and_the_clients_it_refuses() {
+    let t0 = Instant::now();
+    let dir = tmp_dir("tls");
+    certificates(
+        &dir,
+        &[
+            ("host", "localhost"),
+            ("launcher", "skywriter-launcher"),
+            ("other", "somebody-else"),
+        ],
+    );
+    fs::write(
+        dir.join("host.json5"),
+        tls_config(&dir, Some("host"), None, true),
+    )
+    .unwrap();
+    fs::write(
+        dir.join("launcher.json5"),
+        tls_config(&dir, None, Some("launcher"), false),
+    )
+    .unwrap();
+    fs::write(
+        dir.join("nocert.json5"),
+        tls_config(&dir, None, None, false),
+    )
+    .unwrap();
+    fs::write(
+        dir.join("other.json5"),
+        tls_config(&dir, None, Some("other"), false),
+    )
+    .unwrap();
+    let port = free_port();
+    let mut c = Command::new(RELAY);
+    c.arg("daemon")
+        .arg("--listen")
+        .arg(format!("tls/127.0.0.1:{port}"))
+        .arg("--zenoh-config")
+        .arg(dir.join("host.json5"));
+    let mut d = Proc::spawn(c);
+    d.wait_line("listening on", Duration::from_secs(60));
+    let hosts = |name: &str, scheme: &str, conf: Option<&str>| {
+        let p = dir.join(format!("{name}.toml"));
+        let z = conf
+            .map(|c| format!("zenoh_config = \"{c}\"\n"))
+            .unwrap_or_default();
+        let host = if scheme == "tls" {
+            "localhost"
+        } else {
+            "127.0.0.1"
+        };
+        fs::write(
+            &p,
+            format!("{z}[[host]]\nname = \"b\"\nconnect = \"{scheme}/{host}:{port}\"\nsatellites = [3, 5]\n"),
+        )
+        .unwrap();
+        p
+    };
+    let check = |h: &Path| {
+        let out = Command::new(skywriter())
+            .arg("check")
+            .arg(SCENARIO)
+            .args(["--set", SMALL[1], "--hosts"])
+            .arg(h)
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).to_string(),
+        )
+    };
+    let good = hosts("good", "tls", Some("launcher.json5"));
+    let (ok, out) = check(&good);
+    assert!(
+        ok && out.contains("satellites 3–5: ok: skywriter host"),
+        "{out}\n{}",
+        d.text()
+    );
+    for (name, scheme, conf) in [
+        ("plain", "tcp", None),
+        ("nocert", "tls", Some("nocert.json5")),
+        ("other", "tls", Some("other.json5")),
+    ] {
+        let (ok, out) = check(&hosts(name, scheme, conf));
+        assert!(
+            !ok && out.contains("NOT ANSWERING"),
+            "{name}: the daemon answered:\n{out}"
+        );
+    }
+    // A whole run over TLS.
+    let (a, b) = (dir.join("inproc"), dir.join("run"));
+    assert!(run_cmd(&a, &SMALL, &["--in-process"])
+        .status()
+        .unwrap()
+        .success());
+    let mut l = Proc::spawn(run_cmd(&b, &SMALL, &["--hosts", good.to_str().unwrap()]));
+    let st = l.wait(HANG);
+    let err = l.text();
+    assert!(st.success(), "the run over TLS failed ({st}): {err}");
+    assert_eq!(summary(&b)["missed_commands"], 0);
+    assert!(
+        fs::read(a.join("truth.csv")).unwrap() == fs::read(b.join("truth.csv")).unwrap(),
+        "truth.csv over TLS differs from --in-process"
+    );
+    drop(d);
+    let _ = fs::remove_dir_all(&dir);
+    eprintln!("TLS: {:.1} s", t0.elapsed().as_secs_f64());
+}
+
+/// `--hosts` where it does not apply says so: `sweep` (in-process variants) and `run
+/// --in-process`; with the live page (`--view`) a run over hosts works, and the page
+/// is served while it runs.
+#[test]
+fn hosts_with_sweep_in_process_and_view() {
+    let dir = tmp_dir("combos");
+    let hosts = hosts_file(&dir, free_port(), 3, 5);
+    let out = Command::new(skywriter())
+        .arg("sweep")
+        .arg(SCENARIO)
+        .args(["-q", "--param", "sim.duration_h=0.1,0.2", "--hosts"])
+        .arg(&hosts)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("a sweep runs every variant in-process"),
+        "{err}"
+    );
+    let out = run_cmd(
+        &dir.join("x"),
+        &SMALL,
+        &["--in-process", "--hosts", hosts.to_str().unwrap()],
+    )
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--in-process") && err.contains("--hosts"),
+        "{err}"
+    );
+
+    let port = free_port();
+    let _d = daemon(port);
+    let hosts = hosts_file(&dir, port, 3, 5);
+    let (a, b) = (dir.join("inproc"), dir.join("view"));
+    assert!(run_cmd(&a, &SMALL, &["--in-process"])
+        .status()
+        .unwrap()
+        .success());
+    let mut l = Proc::spawn(run_cmd(
+        &b,
+        &SMALL,
+        &[
+            "--hosts",
+            hosts.to_str().unwrap(),
+            "--view",
+            "127.0.0.1:0",
+            "--pace",
+            "20",
+        ],
+    ));
+    let url = l.wait_line("view: http://", Duration::from_secs(60));
+    let addr = url
+        .split("http://")
+        .nth(1)
+        .and_then(|r| r.split('/').next())
+        .unwrap()
+        .to_string();
+    wait_pids(&b, "stepping", stepping);
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(&addr).unwrap();
+    write!(
+        s,
+        "GET / HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut page = String::new();
+    let _ = s.read_to_string(&mut page);
+    assert!(
+        page.starts_with("HTTP/1.1 200"),
+        "{}",
+        &page[..page.len().min(300)]
+    );
+    let st = l.wait(HANG);
+    let err = l.text();
+    assert!(st.success(), "run --hosts --view failed ({st}): {err}");
+    assert_eq!(summary(&b)["missed_commands"], 0);
+    assert!(
+        fs::read(a.join("truth.csv")).unwrap() == fs::read(b.join("truth.csv")).unwrap(),
+        "truth.csv with --view differs from --in-process"
+    );
+    let _ = fs::remove_dir_all(&dir);
+}

@@ -52,18 +52,18 @@ impl Pins {
     }
 
     /// The launcher started process `pid` for satellite `k` (a start or a restart):
-    /// the old pin goes.
+    /// the old pin goes, also when the pid is the same — a relay that speaks for a
+    /// remote agent (docs/multihost.md) makes a new publisher `agent-k` when that
+    /// agent is restarted, and the launcher names the relay again.
     pub fn expect(&mut self, k: usize, pid: u32) {
         if k >= self.expected.len() {
             return;
         }
         self.expected[k] = Some(pid);
-        if let Some((id, p)) = self.pinned[k] {
-            if p != pid {
-                self.by_id.remove(&id);
-                self.pinned[k] = None;
-                self.changed = true;
-            }
+        if let Some((id, _)) = self.pinned[k] {
+            self.by_id.remove(&id);
+            self.pinned[k] = None;
+            self.changed = true;
         }
     }
 
@@ -341,9 +341,12 @@ mod tests {
         assert!(p.is(1, 12));
         let t = p.table();
         assert_eq!((t[1].pid, t[1].id()), (201, 12));
-        // The same pid said again keeps the pin.
+        // The same pid said again (a relay's new publisher for a restarted remote
+        // agent): unpinned, then pinned to that process's publisher of the name.
         p.expect(1, 201);
-        assert!(p.is(1, 12));
+        assert!(!p.is(1, 12) && p.pending());
+        assert_eq!(p.resolve(&[info("agent-1", 13, 201)]), 1);
+        assert!(p.is(1, 13) && p.sat_of(12).is_none());
     }
 
     #[test]
