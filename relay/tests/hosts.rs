@@ -1284,6 +1284,8 @@ fn faults_by_hand_on_a_remote_agent() {
     );
     // The world found the dead remote agent gone after one deadline (the bridge
     // dropped its publisher), not one per step: it waits for agent 5 at most once.
+    // (Agent 4's kill and restart follow each other too fast to say the same of it:
+    // its new process may answer before the deadline.)
     let m = missed(&s);
     assert!(m[5] > 20, "agent 5 ended early: {m:?}");
     assert!(
@@ -1292,10 +1294,7 @@ fn faults_by_hand_on_a_remote_agent() {
         fs::read_to_string(out.join("world.log")).unwrap()
     );
     let world = fs::read_to_string(out.join("world.log")).unwrap();
-    assert!(
-        world.contains("gone: 4") && world.contains("gone: 5"),
-        "{world}"
-    );
+    assert!(world.contains("gone: 5"), "{world}");
     // Agent 5's last words, from its machine.
     let agents = fs::read_to_string(out.join("agents.log")).unwrap();
     assert!(
@@ -1618,7 +1617,14 @@ fn a_run_over_tls_with_access_control_and_the_clients_it_refuses() {
     let st = l.wait(HANG);
     let err = l.text();
     assert!(st.success(), "the run over TLS failed ({st}): {err}");
-    assert_eq!(summary(&b)["missed_commands"], 0);
+    let sb = summary(&b);
+    assert_eq!(
+        sb["missed_commands"],
+        0,
+        "{}\nthe daemon said:\n{}",
+        sb["faults"],
+        d.text()
+    );
     assert!(
         fs::read(a.join("truth.csv")).unwrap() == fs::read(b.join("truth.csv")).unwrap(),
         "truth.csv over TLS differs from --in-process"
