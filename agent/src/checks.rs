@@ -1,7 +1,7 @@
 //! What an agent accepts from the wire (the processes mode): the world's estimates
-//! samples and its peers' commands (their heartbeats). A rejected message is counted,
-//! logged (rate-limited) and dropped; it never changes the controller and never ends
-//! the agent.
+//! samples, the only messages it reads. A rejected sample is counted, logged
+//! (rate-limited) and dropped; it never changes the controller and never ends the
+//! agent.
 //!
 //! An estimates sample is used only when (docs/ipc.md, "What the receivers check"):
 //! * it comes from the world's publisher (pinned by the world's pid);
@@ -13,10 +13,6 @@
 //!   peers with distinct indices < N other than its own, then empty entries;
 //! * every number is finite and plausible: |r| within 10⁵ … 10¹⁰ m, |v| ≤ 10⁶ m/s for
 //!   its own state; |ρ| ≤ 10¹⁰ m, |ρ̇| ≤ 10⁶ m/s for a peer.
-//!
-//! A peer's command counts as its heartbeat only when it comes from the publisher the
-//! world pinned for that peer (`R/pins`), names another satellite of the run and a
-//! step of the run.
 
 use msgs::ipc::{self, kind, RelState, StepHeader};
 use msgs::{Estimate, Peer};
@@ -65,27 +61,6 @@ impl EstReject {
             EstReject::Row => "row",
             EstReject::NonFinite => "non_finite",
             EstReject::Range => "range",
-        }
-    }
-}
-
-/// Why a peer's command was not taken as its heartbeat.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum HeartbeatReject {
-    /// Not from the publisher the world pinned for that satellite.
-    Publisher,
-    /// A satellite index out of range (or this agent's own).
-    Sat,
-    /// A step beyond the run.
-    Step,
-}
-
-impl HeartbeatReject {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            HeartbeatReject::Publisher => "publisher",
-            HeartbeatReject::Sat => "sat",
-            HeartbeatReject::Step => "step",
         }
     }
 }
@@ -205,29 +180,6 @@ impl Inbox {
         let est = ipc::decode_row(h, row).ok_or(EstReject::Row)?;
         debug_assert!(est.peers.iter().all(|p: &Peer| p.sat < self.n));
         Ok(Row::Estimate(est))
-    }
-
-    /// Checks a peer's command (satellite `sat`, `step`) sent by publisher `from`
-    /// against the world's pin table (`pins[k]` = publisher id of satellite k, 0 when
-    /// none).
-    pub fn heartbeat(
-        &self,
-        sat: usize,
-        step: u64,
-        from: u128,
-        pins: &[u128],
-    ) -> Result<(), HeartbeatReject> {
-        if sat >= self.n || sat == self.sat {
-            return Err(HeartbeatReject::Sat);
-        }
-        match pins.get(sat) {
-            Some(&id) if id != 0 && id == from => {}
-            _ => return Err(HeartbeatReject::Publisher),
-        }
-        if step > self.n_steps {
-            return Err(HeartbeatReject::Step);
-        }
-        Ok(())
     }
 }
 
@@ -426,27 +378,5 @@ mod tests {
         assert_eq!(ib.check(&header(2400), 9, Some(&row)), Ok(Row::End));
         // Nothing after the last step.
         assert_eq!(ib.check(&header(2401), 9, Some(&row)), Err(EstReject::Step));
-    }
-
-    #[test]
-    fn heartbeats_only_from_the_pinned_publishers() {
-        let ib = Inbox::new(1, 3, 60.0, 2400);
-        let pins = [11u128, 12, 0];
-        assert_eq!(ib.heartbeat(0, 7, 11, &pins), Ok(()));
-        assert_eq!(
-            ib.heartbeat(0, 7, 99, &pins),
-            Err(HeartbeatReject::Publisher)
-        );
-        assert_eq!(
-            ib.heartbeat(2, 7, 0, &pins),
-            Err(HeartbeatReject::Publisher)
-        );
-        assert_eq!(ib.heartbeat(1, 7, 12, &pins), Err(HeartbeatReject::Sat));
-        assert_eq!(ib.heartbeat(3, 7, 11, &pins), Err(HeartbeatReject::Sat));
-        assert_eq!(
-            ib.heartbeat(0, u64::MAX, 11, &pins),
-            Err(HeartbeatReject::Step)
-        );
-        assert_eq!(ib.heartbeat(0, 2400, 11, &pins), Ok(()));
     }
 }

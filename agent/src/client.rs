@@ -11,13 +11,14 @@
 //! user can bump the wake-up word or notify an event; that only wakes the agent, only
 //! the world publishes samples.
 //!
-//! Every sample and heartbeat is checked first ([`crate::checks`]): estimates only from
-//! the world's publisher (pinned by `--world-pid`), with this protocol's version and
-//! N, the next step, a well-formed row and plausible finite states; a peer's command
-//! counts as its heartbeat only from the publisher the world pinned for that peer
-//! (`R/pins`). What is dropped is counted (and reported in every command:
-//! `rejected_estimates`, `rejected_heartbeats`) and logged, rate-limited; it never ends
-//! the agent.
+//! Every sample is checked first ([`crate::checks`]): estimates only from the world's
+//! publisher (pinned by `--world-pid`), with this protocol's version and N, the next
+//! step, a well-formed row and plausible finite states. What is dropped is counted (and
+//! reported in every command: `rejected_estimates`) and logged, rate-limited; it never
+//! ends the agent. The agent reads nothing else: what it knows of its peers is what
+//! its row carries (the world is the channel, docs/links.md), so a peer that stops
+//! commanding stops being heard and is forgotten after `control.peer_timeout_s`
+//! ([`crate::peers`]).
 //!
 //! Signals: iceoryx2's handler catches SIGTERM, SIGINT, SIGQUIT, SIGABRT, SIGUSR1,
 //! SIGPROF and SIGVTALRM; the agent then leaves cleanly (its node's files go) and ends
@@ -27,13 +28,10 @@
 //!
 //! A `delay` entry of the scenario's `[[faults]]` for this satellite makes it answer
 //! `delay_ms` late while the step's simulated time is in the window
-//! ([`Scenario::delay_ms_at`]). With `control.peer_timeout_s` > 0 it also subscribes to
-//! the other agents' commands (their heartbeats) and drains them before each command,
-//! so that peers which went silent are left out of its averaging
-//! ([`crate::heartbeat`]). With `sim.wait = "spin"` it polls the estimates subscriber
-//! for up to `sim.spin_us` before each blocking wait ([`msgs::wait`]).
+//! ([`Scenario::delay_ms_at`]). With `sim.wait = "spin"` it polls the estimates
+//! subscriber for up to `sim.spin_us` before each blocking wait ([`msgs::wait`]).
 
-use crate::checks::{worth_logging, EstReject, HeartbeatReject, Inbox, Row};
+use crate::checks::{worth_logging, EstReject, Inbox, Row};
 use crate::Controller;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::{NonFatalFetchableSignal, SignalHandler};
@@ -194,9 +192,7 @@ pub(crate) fn wait_for_world(
 struct Dropped {
     sat: usize,
     estimates: u32,
-    heartbeats: u32,
     by_estimate: [u64; EstReject::ALL.len()],
-    by_heartbeat: [u64; 3],
 }
 
 impl Dropped {
@@ -210,20 +206,6 @@ impl Dropped {
                 self.sat,
                 why.as_str(),
                 self.by_estimate[i]
-            );
-        }
-    }
-
-    fn heartbeat(&mut self, why: HeartbeatReject, sat: u32, step: u64) {
-        self.heartbeats = self.heartbeats.saturating_add(1);
-        let i = why as usize;
-        self.by_heartbeat[i] += 1;
-        if worth_logging(self.by_heartbeat[i]) {
-            eprintln!(
-                "skywriter-agent {}: dropped a heartbeat (sat {sat}, step {step}): {} ({} so far)",
-                self.sat,
-                why.as_str(),
-                self.by_heartbeat[i]
             );
         }
     }
@@ -267,9 +249,7 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let mut dropped = Dropped {
         sat,
         estimates: 0,
-        heartbeats: 0,
         by_estimate: [0; EstReject::ALL.len()],
-        by_heartbeat: [0; 3],
     };
     let run = RunId::new(&a.run_id)?;
     let cfg = ipc::config(&run, n)?;
@@ -279,34 +259,16 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let wake = Wake::open(&run)?;
     let cmd = ipc::commands_service(&node, &run, n)?;
     let cmd_ev = ipc::event_service(&node, &run, "commands", n)?;
-    // The peers' command streams: heartbeats (`control.peer_timeout_s`), checked
-    // against the world's pin table. Subscribed before the commands publisher exists:
-    // the world's start-up gate waits for that publisher and then sends the table,
-    // which reaches only the subscribers that exist by then.
-    let (heartbeats, pins_svc, pins_sub) = if ctrl.heartbeats.enabled() {
-        let ps = ipc::pins_service(&node, &run, n)?;
-        let psub = ipc::pins_subscriber(&ps, &name)?;
-        (
-            Some(ipc::heartbeat_subscriber(&cmd, &name)?),
-            Some(ps),
-            Some(psub),
-        )
-    } else {
-        (None, None, None)
-    };
     let sub = ipc::estimates_subscriber(&est, &name)?;
     let publ = ipc::commands_publisher(&cmd, &name)?;
     let notifier = ipc::notifier(&cmd_ev, &name)?;
-    let my_id = publ.id().value();
-    let mut pins: Vec<u128> = vec![0; n];
     let mut world_est: Option<u128> = None;
-    let mut world_pins: Option<u128> = None;
     // A signal caught while the ports were made (SIGTERM, SIGINT, …: iceoryx2's
     // handler, installed at the start) is not lost.
     if let Some(sig) = caught_signal() {
         return Ok(AgentEnd::Signal(sig));
     }
-    // All four ports exist: wake the world's start-up gate.
+    // All its ports exist: wake the world's start-up gate.
     notifier
         .notify_with_custom_event_id(EventId::new(EV_HELLO))
         .map_err(|e| format!("hello: {e:?}"))?;
@@ -362,51 +324,11 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
             if delay_ms > 0.0 {
                 std::thread::sleep(std::time::Duration::from_secs_f64(delay_ms / 1000.0));
             }
-            if let (Some(hb), Some(ps), Some(psub)) = (&heartbeats, &pins_svc, &pins_sub) {
-                // The newest pin table first (history 1), from the world only.
-                while let Some(p) = psub.receive().map_err(|e| format!("receive pins: {e:?}"))? {
-                    if world_pins.is_none() {
-                        world_pins = world_publisher(ps, a.world_pid);
-                    }
-                    let ok = world_pins == Some(p.header().publisher_id().value())
-                        && p.payload().len() == n;
-                    if ok {
-                        for (k, pin) in p.payload().iter().enumerate() {
-                            pins[k] = if pin.sat as usize == k { pin.id() } else { 0 };
-                        }
-                    } else {
-                        eprintln!(
-                            "skywriter-agent {sat}: dropped a pin table (step {}): {}",
-                            h.step,
-                            if p.payload().len() != n {
-                                "size"
-                            } else {
-                                "publisher"
-                            }
-                        );
-                    }
-                }
-                while let Some(m) = hb
-                    .receive()
-                    .map_err(|e| format!("receive heartbeat: {e:?}"))?
-                {
-                    let from = m.header().publisher_id().value();
-                    let (k, step) = (m.payload().sat as usize, m.payload().step);
-                    if from == my_id {
-                        continue; // Its own command.
-                    }
-                    match inbox.heartbeat(k, step, from, &pins) {
-                        Ok(()) => ctrl.heard(k, step),
-                        Err(why) => dropped.heartbeat(why, k as u32, step),
-                    }
-                }
-            }
             let c = ctrl.command(&e);
             let mut m = CommandMsg::from_command(&c);
             m.t_world_send_ns = h.t_send_ns;
             m.t_agent_recv_ns = t_recv;
             m.rejected_estimates = dropped.estimates;
-            m.rejected_heartbeats = dropped.heartbeats;
             let bad = a.bad_commands.then(|| bad_command(&m, h.step, n));
             if let Some((b, false)) = &bad {
                 publ.send_copy(*b)

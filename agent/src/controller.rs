@@ -1,7 +1,6 @@
 //! The controller of satellite i (docs/design.md §4). It sees only its estimate: its own ECI
 //! state and the relative states of the other satellites in its orbital frame.
 
-use crate::heartbeat::Heartbeats;
 use crate::mapping::Sail;
 use crate::peers::PeerMemory;
 use model::aero::{AeroCoeffs, Attitude};
@@ -33,7 +32,7 @@ pub struct Config {
     pub pixels: Vec<[f64; 2]>,
     /// Settings of `law = "sailing"` (`[control.sailing]`).
     pub sailing: msgs::sailing::SailingConfig,
-    /// `control.peer_timeout_s`: silence after which a peer is left out (0: never).
+    /// `control.peer_timeout_s`: a peer whose newest state is older is left out (0: never).
     pub peer_timeout_s: f64,
     /// Control period, s (`sim.step_s`).
     pub step_s: f64,
@@ -98,14 +97,9 @@ pub struct Controller {
     pub sailing: crate::sailing::SailingState,
     /// Gains designed so far (for reports).
     pub designs: u64,
-    /// The peers' command streams as this agent hears them (`control.peer_timeout_s`).
-    pub heartbeats: Heartbeats,
-    /// The peers heard so far, with the time each was measured (`crate::peers`).
+    /// The peers heard so far, with the time each was measured (`crate::peers`); a
+    /// peer unheard for longer than `control.peer_timeout_s` is forgotten there.
     pub memory: PeerMemory,
-    /// Peers in the last estimate before silent ones were left out.
-    pub peers_in_estimate: usize,
-    /// Peers left out of the last command as silent.
-    pub left_out: usize,
 }
 
 /// Diagnostics of one pair (i, j) at one step.
@@ -120,10 +114,7 @@ impl Controller {
     pub fn new(sat: usize, cfg: Config, density: DensityField) -> Self {
         Self {
             sat,
-            heartbeats: Heartbeats::new(cfg.pixels.len(), cfg.peer_timeout_s, cfg.step_s),
             memory: PeerMemory::new(cfg.pixels.len(), cfg.peer_timeout_s),
-            peers_in_estimate: 0,
-            left_out: 0,
             sail: Sail::new(cfg.coeffs),
             cfg,
             density,
@@ -232,42 +223,18 @@ impl Controller {
 
     /// The command of step `est.step` (docs/design.md §4), by the scenario's law, over the
     /// peers this agent has heard ([`PeerMemory`]: the states that reached it, stale ones
-    /// carried to the present, none older than `control.peer_timeout_s`) that are still
-    /// commanding: a peer silent for longer than `control.peer_timeout_s`
-    /// ([`Heartbeats`]) is left out of the averaging and of the swarm centroid until it
-    /// commands again. Feed the peers' commands with [`Controller::heard`]. During a
-    /// show (`[show]`, `mode = "fly"`) the sail takes the show attitude instead
-    /// (`crate::show`).
+    /// carried to the present, none older than `control.peer_timeout_s`). The world is
+    /// the channel (docs/links.md): a peer whose agent has stopped commanding is heard
+    /// by nobody, so its newest state ages and it is left out of the averaging and of
+    /// the swarm centroid once that state is older than the timeout, until it is heard
+    /// again. During a show (`[show]`, `mode = "fly"`) the sail takes the show attitude
+    /// instead (`crate::show`).
     pub fn command(&mut self, heard: &Estimate) -> Command {
         self.memory.hear(heard, self.sat, self.cfg.link_age_s);
         self.memory.expire(heard.t);
         let known = self.memory.estimate(heard);
-        let cmd = self.command_flying(&known);
+        let cmd = self.command_by_law(&known);
         crate::show::overlay(self, &known, cmd)
-    }
-
-    /// The command of the control law alone (see [`Controller::command`]).
-    fn command_flying(&mut self, est: &Estimate) -> Command {
-        self.peers_in_estimate = est.peers.len();
-        self.left_out = 0;
-        if self.heartbeats.enabled() {
-            for p in &est.peers {
-                self.heartbeats.present(p.sat, est.step);
-            }
-            let hb = &self.heartbeats;
-            if est.peers.iter().any(|p| hb.silent(p.sat, est.step)) {
-                let mut live = est.clone();
-                live.peers.retain(|p| !hb.silent(p.sat, est.step));
-                self.left_out = est.peers.len() - live.peers.len();
-                return self.command_by_law(&live);
-            }
-        }
-        self.command_by_law(est)
-    }
-
-    /// A command of satellite `sat` for `step` was heard on the command stream.
-    pub fn heard(&mut self, sat: usize, step: u64) {
-        self.heartbeats.heard(sat, step);
     }
 
     fn command_by_law(&mut self, est: &Estimate) -> Command {

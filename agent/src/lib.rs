@@ -7,7 +7,6 @@ pub mod arcs;
 pub mod checks;
 pub mod client;
 pub mod controller;
-pub mod heartbeat;
 pub mod mapping;
 pub mod noop;
 pub mod peers;

@@ -54,11 +54,6 @@ fn run(path: &str, sets: &[&str], watch: &[usize]) -> Run {
             .zip(&est)
             .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
             .collect();
-        for a in agents.iter_mut() {
-            for c in cmds.iter().flatten() {
-                a.heard(c.sat, c.step);
-            }
-        }
         if build_end_h.is_none() && agents[0].sailing.built {
             build_end_h = Some(sim.t() / 3600.0);
         }
@@ -109,11 +104,6 @@ fn probe(path: &str, sets: &[String]) {
             .zip(&est)
             .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
             .collect();
-        for a in agents.iter_mut() {
-            for c in cmds.iter().flatten() {
-                a.heard(c.sat, c.step);
-            }
-        }
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         if build_end.is_none() && agents[0].sailing.built {
             build_end = Some((

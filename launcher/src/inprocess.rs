@@ -97,9 +97,9 @@ pub trait Hooks {
 }
 
 /// [`run`], with the timings and the faults carried out (`[[faults]]`, see
-/// [`faults`]). Every agent hears every command published this step before the next
-/// one (the in-process form of the command stream it subscribes to in the processes
-/// mode), so `control.peer_timeout_s` acts the same way in both modes.
+/// [`faults`]). An agent knows of its peers only what its estimate carries (the world
+/// is the channel, docs/links.md), in both modes, so `control.peer_timeout_s` acts the
+/// same way in both.
 pub fn run_full(
     s: &Scenario,
     threads: usize,
@@ -177,15 +177,6 @@ pub fn run_hooked(
         sim.prepare_estimates();
         let active: Vec<bool> = (0..n).map(|k| faults.computes(k)).collect();
         let mut cmds = step_commands(&sim, &mut agents, &active, threads);
-        // The command stream: every agent alive (running or frozen) hears it.
-        let heard: Vec<(usize, u64)> = cmds.iter().flatten().map(|c| (c.sat, c.step)).collect();
-        for a in agents.iter_mut().flatten() {
-            for &(k, step) in &heard {
-                if k != a.sat {
-                    a.heard(k, step);
-                }
-            }
-        }
         for (k, c) in cmds.iter_mut().enumerate() {
             if c.is_some() && !faults.on_time(k) {
                 *c = None;

@@ -12,8 +12,8 @@ estimates to follow the run's steps and, on every step, attacks:
   estimates  tries to become a publisher of the estimates, truth and pins services
              (each admits the world's publisher alone), and notifies the end event and
              data events on the estimates event service every step
-  heartbeat  a publisher named `agent-V` sends commands for satellite V with step
-             2^64 - 1 and the current step (a spoofed heartbeat of a killed agent)
+  dead       a publisher named `agent-V` sends commands for satellite V with step
+             2^64 - 1 and the current step (a killed agent's commands, spoofed)
 
 It prints one JSON line at the end: what it sent, on how many steps, and which
 publisher it could not create. Exit 0 when the run ended (or --timeout), 2 on errors.
@@ -179,7 +179,7 @@ def retry(f):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--run-id", required=True)
-    ap.add_argument("--mode", required=True, choices=["forge", "values", "estimates", "heartbeat"])
+    ap.add_argument("--mode", required=True, choices=["forge", "values", "estimates", "dead"])
     ap.add_argument("--victim", type=int, default=0)
     ap.add_argument("--wait", type=float, default=120.0)
     ap.add_argument("--timeout", type=float, default=600.0)
@@ -212,7 +212,7 @@ def main():
     notifier = cmd_ev.notifier_builder().create()
     refused, accepted = [], []
     publ = None
-    if a.mode in ("forge", "values", "heartbeat"):
+    if a.mode in ("forge", "values", "dead"):
         publ = cmd.publisher_builder().name(iox2.PortName.new(f"agent-{a.victim}")).create()
     est_notifier = None
     if a.mode == "estimates":
@@ -284,7 +284,7 @@ def main():
                 for i in (2 * steps, 2 * steps + 1):
                     publ.send_copy(bad[i % len(bad)][1])
                     sent += 1
-            elif a.mode == "heartbeat":
+            elif a.mode == "dead":
                 publ.send_copy(command(U64_MAX, a.victim))
                 publ.send_copy(command(h.step, a.victim))
                 sent += 2

@@ -13,7 +13,7 @@
 //! | `R/commands` | event | [`EV_DATA`] / [`EV_HELLO`] | every agent → world |
 //! | `R/truth` | pub/sub | `[TruthState]`, N entries, header [`StepHeader`] | world → observers |
 //! | `R/truth` | event | [`EV_DATA`] / [`EV_END`] | world → observers |
-//! | `R/pins` | pub/sub | `[Pin]`, N entries, header [`StepHeader`] | world → agents |
+//! | `R/pins` | pub/sub | `[Pin]`, N entries, header [`StepHeader`] | world → a relay's bridge, outside tools |
 //!
 //! Who may write (docs/ipc.md, "Who may write"): every service has one writer per
 //! satellite or one writer at all. The estimates, truth and pins services admit a
@@ -22,8 +22,9 @@
 //! service the world pins satellite k to the publisher named `agent-k` whose node
 //! belongs to the process the launcher started for k (the launcher tells the world
 //! each agent's pid, also after a restart, on the world's stdin), publishes that table
-//! on `R/pins`, and drops commands from every other publisher; the agents check their
-//! peers' heartbeats against the same table. A relay that speaks for remote agents
+//! on `R/pins`, and drops commands from every other publisher. The agents read the
+//! estimates alone: what an agent knows of its peers is what its row carries (the
+//! world is the channel, docs/links.md). A relay that speaks for remote agents
 //! (one named publisher per remote satellite in one process) is pinned the same way:
 //! the launcher names the relay's pid for those satellites.
 //!
@@ -181,7 +182,9 @@ pub struct CommandMsg {
     pub t_agent_send_ns: u64,
     /// Estimates samples this agent has rejected so far (since it started).
     pub rejected_estimates: u32,
-    /// Peers' commands (heartbeats) this agent has rejected so far.
+    /// Always 0: agents read no peers' commands any more (they were heartbeats until
+    /// the world became the channel, docs/links.md); kept so that the layout, and
+    /// every reader of it, stays that of version 4.
     pub rejected_heartbeats: u32,
     /// [`Command::show_site`] + 1; 0 = not showing.
     pub show_site: u32,
@@ -588,7 +591,7 @@ pub type TruthService = PubSubFactory<Ipc, [TruthState], StepHeader>;
 pub type PinsService = PubSubFactory<Ipc, [Pin], StepHeader>;
 /// The world's pins publisher.
 pub type PinsPublisher = Publisher<Ipc, [Pin], StepHeader>;
-/// An agent's pins subscriber.
+/// A pins subscriber (a relay's bridge).
 pub type PinsSubscriber = Subscriber<Ipc, [Pin], StepHeader>;
 /// An event service.
 pub type EventService = EventFactory<Ipc>;
@@ -680,8 +683,8 @@ pub fn commands_service(
         node.service_builder(&name)
             .publish_subscribe::<CommandMsg>()
             .max_publishers(n + HEADROOM)
-            // The world, and every agent hearing its peers' heartbeats.
-            .max_subscribers(n + HEADROOM)
+            // The world, a relay's bridge and outside tools: no agent reads commands.
+            .max_subscribers(1 + HEADROOM)
             .max_nodes(n + HEADROOM)
             .subscriber_max_buffer_size(2)
             .subscriber_max_borrowed_samples(2)
@@ -709,9 +712,9 @@ pub fn commands_subscriber(s: &CommandsService) -> Result<CommandsSubscriber, St
         .map_err(|e| format!("commands subscriber: {e:?}"))
 }
 
-/// An agent's subscriber to the other agents' commands, named `port`: their command
-/// streams are its heartbeats of them (`agent::heartbeat`). Two samples per publisher
-/// are kept (the newest overwrite the oldest): only the latest step of each matters.
+/// A named subscriber to the agents' commands besides the world's (a relay's bridge
+/// forwarding them to other hosts). Two samples per publisher are kept (the newest
+/// overwrite the oldest): only the latest step of each matters.
 pub fn heartbeat_subscriber(s: &CommandsService, port: &str) -> Result<CommandsSubscriber, String> {
     let pn = port_name(port)?;
     s.subscriber_builder()
@@ -788,7 +791,7 @@ pub fn pins_publisher(s: &PinsService, n: usize) -> Result<PinsPublisher, String
         .map_err(|e| format!("pins publisher: {e:?}"))
 }
 
-/// An agent's pins subscriber.
+/// A pins subscriber (a relay's bridge).
 pub fn pins_subscriber(s: &PinsService, port: &str) -> Result<PinsSubscriber, String> {
     let pn = port_name(port)?;
     s.subscriber_builder()

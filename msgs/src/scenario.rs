@@ -317,9 +317,10 @@ pub struct Control {
     /// (the gain's dependence on a0 is exact scaling, docs/design.md §4 / `agent::controller`).
     pub gain_update_rel: f64,
     /// Silence after which an agent leaves a peer out of its averaging, s of simulated
-    /// time: a peer whose command stream (its heartbeat) has been quiet for longer
-    /// counts as dead or frozen until it commands again (`agent::heartbeat`). 0: never
-    /// leave anybody out (the thesis's controller averages over every separated peer).
+    /// time: a peer whose newest state heard is older (the world carries a satellite
+    /// only while its agent commands, docs/links.md) counts as dead or frozen until it
+    /// is heard again (`agent::peers`). 0: never leave anybody out (the thesis's
+    /// controller averages over every separated peer).
     pub peer_timeout_s: f64,
 }
 

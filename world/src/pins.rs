@@ -7,8 +7,8 @@
 //! world each pid on its stdin (`agent K PID`, also after every restart); a restart
 //! unpins the old publisher. Without the launcher's pids (`skywriter-world` started by
 //! hand) the first publisher named `agent-k` is pinned (trust on first use). The table
-//! is published on `R/pins` for the agents, which check their peers' heartbeats with
-//! it.
+//! is published on `R/pins` (for a relay's bridge and outside tools; the agents read
+//! only the estimates).
 //!
 //! [`LauncherLine`]: a reader thread turns the world's stdin into messages: pids, fault
 //! answers (`ok` / `err …`), and the end of the stream (the launcher is gone). The

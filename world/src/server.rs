@@ -336,14 +336,12 @@ fn list(v: &[usize]) -> String {
 struct AgentReports {
     /// (last value heard, total of earlier generations) per agent.
     estimates: Vec<(u32, u64)>,
-    heartbeats: Vec<(u32, u64)>,
 }
 
 impl AgentReports {
     fn new(n: usize) -> Self {
         Self {
             estimates: vec![(0, 0); n],
-            heartbeats: vec![(0, 0); n],
         }
     }
 
@@ -357,7 +355,6 @@ impl AgentReports {
         }
         if k < self.estimates.len() {
             upd(&mut self.estimates[k], m.rejected_estimates);
-            upd(&mut self.heartbeats[k], m.rejected_heartbeats);
         }
     }
 
@@ -973,13 +970,11 @@ fn serve(
     ));
     let rej = &sim.rejected;
     let est_rej = AgentReports::json(&reports.estimates);
-    let hb_rej = AgentReports::json(&reports.heartbeats);
     log.line(&format!(
-        "rejected: {} commands {}; agents rejected {} estimates, {} heartbeats",
+        "rejected: {} commands {}; agents rejected {} estimates",
         rej.total(),
         rej.to_json()["by_reason"],
-        est_rej["total"],
-        hb_rej["total"]
+        est_rej["total"]
     ));
     while next_fault < schedule.len() {
         // Scheduled after the end of the run (or after a re-entry): never injected.
@@ -997,7 +992,6 @@ fn serve(
         o.insert("missed_by_agent".into(), json!(missed_by_agent));
         o.insert("late_by_agent".into(), json!(late_by_agent));
         o.insert("rejected_estimates".into(), est_rej);
-        o.insert("rejected_heartbeats".into(), hb_rej);
         o.insert("startup_s".into(), json!(startup_s));
         o.insert("loop_s".into(), json!(loop_s));
         o.insert("missed_steps".into(), json!(missed_steps));

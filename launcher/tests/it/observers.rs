@@ -625,3 +625,46 @@ fn a_late_observer_gets_the_newest_sample_first() {
     crate::common::assert_no_leftovers(&id);
     let _ = fs::remove_dir_all(&d);
 }
+
+#[test]
+fn agents_read_nothing_but_their_estimates() {
+    // With `control.peer_timeout_s` > 0 (the default, 300 s) every agent once also
+    // subscribed to all other agents' commands (their heartbeats) and to the pin table:
+    // N − 1 commands drained per agent and step (docs/latency.md, "Without the
+    // heartbeats"). Now an agent's row is all it reads: while the run steps, the
+    // commands service has one subscriber (the world's), the pins service none, and
+    // the estimates service one per agent.
+    use msgs::ipc;
+    let d = tmp_dir("agents-read");
+    let scen = paced_scenario(&d, 1.0);
+    let id = run_id();
+    let out = d.join("run");
+    let mut run = start_run(&scen, &out, &id, false);
+    wait_stepping(&out, &mut run);
+    let counts = {
+        let r = ipc::RunId::new(&id).unwrap();
+        let cfg = ipc::config(&r, 6).unwrap();
+        let node = ipc::node("observer-ports", &cfg).unwrap();
+        let cmd = ipc::commands_service(&node, &r, 6).unwrap();
+        let pins = ipc::pins_service(&node, &r, 6).unwrap();
+        let est = ipc::estimates_service(&node, &r, 6).unwrap();
+        (
+            cmd.dynamic_config().number_of_subscribers(),
+            cmd.dynamic_config().number_of_publishers(),
+            pins.dynamic_config().number_of_subscribers(),
+            est.dynamic_config().number_of_subscribers(),
+        )
+    };
+    let (st, _, err) = run.finish(Duration::from_secs(900));
+    assert!(st.success(), "skywriter run failed ({st}): {err}");
+    println!(
+        "commands: {} subscribers, {} publishers; pins: {} subscribers; estimates: {} subscribers",
+        counts.0, counts.1, counts.2, counts.3
+    );
+    assert_eq!(counts.1, 6, "every agent's commands publisher");
+    assert_eq!(counts.0, 1, "commands subscribers: the world's alone");
+    assert_eq!(counts.2, 0, "pins subscribers");
+    assert_eq!(counts.3, 6, "estimates subscribers: one per agent");
+    crate::common::assert_no_leftovers(&id);
+    let _ = fs::remove_dir_all(&d);
+}

@@ -391,13 +391,6 @@ fn a_buggy_agents_bad_values_are_rejected_and_its_good_commands_taken() {
             }
         }
         assert_eq!(s["missed_commands"], 0, "{actuation}");
-        // Its peers heard the corrupted copies too: the ones with another satellite or
-        // a step beyond the run are not heartbeats.
-        assert!(
-            s["rejected_heartbeats"]["total"].as_u64().unwrap() > 0,
-            "{actuation}: {}",
-            s["rejected_heartbeats"]
-        );
         println!(
             "buggy agent ({actuation}): {} rejected {}",
             s["rejected_commands"]["total"], s["rejected_commands"]["by_reason"]
@@ -437,36 +430,34 @@ fn no_other_process_can_publish_estimates_and_a_spoofed_end_changes_nothing() {
 }
 
 #[test]
-fn a_spoofed_heartbeat_of_a_killed_agent_is_ignored() {
-    // Agent 3 is killed at 1 h; its peers leave it out after control.peer_timeout_s =
-    // 600 s. The rogue keeps sending commands for satellite 3 with step 2^64 − 1 and
-    // the current step from a publisher named agent-3.
+fn a_killed_agents_spoofed_commands_are_ignored() {
+    // Agent 3 is killed at 1 h; its peers stop hearing it (the world's channel carries
+    // a satellite only while its agent commands) and forget it after
+    // control.peer_timeout_s = 600 s. The rogue keeps sending commands for satellite 3
+    // with step 2^64 − 1 and the current step from a publisher named agent-3: the
+    // world drops them (not the pinned publisher), and no agent reads commands.
     let extra = [
         "sim.duration_h=2",
         "control.peer_timeout_s=600",
         "faults=[{at_h=1.0, sat=3, action=\"kill\"}]",
     ];
-    let clean = clean_truth("heartbeat", &extra);
-    let mut r = start("heartbeat", &extra, Some(("heartbeat", 3)), &[]);
+    let clean = clean_truth("dead", &extra);
+    let mut r = start("dead", &extra, Some(("dead", 3)), &[]);
     let (st, err) = r.finish(Duration::from_secs(300));
     let rogue = r.rogue_report();
     assert!(st.success(), "skywriter run failed ({st}): {err}");
     let s = r.summary();
     assert!(
         fs::read(r.out.join("truth.csv")).unwrap() == clean,
-        "the spoofed heartbeat kept the dead agent in its peers' averaging"
+        "the spoofed commands moved the physics or kept the dead agent in its peers' averaging"
     );
     let sent = rogue["sent"].as_u64().unwrap();
     assert!(sent > 0);
-    let hb = s["rejected_heartbeats"]["total"].as_u64().unwrap();
-    // Five peers hear every spoof (two per step).
-    assert!(
-        hb >= sent,
-        "peers rejected {hb} of {sent} spoofs ×5: {}",
-        s["rejected_heartbeats"]
+    assert!(reason(&s, "publisher") > 0, "{}", s["rejected_commands"]);
+    println!(
+        "dead: {sent} spoofs, the world rejected {} as not pinned",
+        reason(&s, "publisher")
     );
-    assert!(reason(&s, "publisher") > 0);
-    println!("heartbeat: {sent} spoofs, peers rejected {hb}");
 }
 
 fn pids(dir: &Path) -> Value {

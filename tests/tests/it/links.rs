@@ -41,13 +41,6 @@ fn drive(
         sim.prepare_estimates();
         look(&sim, &mut agents);
         let cmds = inprocess::step_commands(&sim, &mut agents, &vec![true; n], threads);
-        for a in agents.iter_mut().flatten() {
-            for c in cmds.iter().flatten() {
-                if c.sat != a.sat {
-                    a.heard(c.sat, c.step);
-                }
-            }
-        }
         sim.step_with(&cmds);
     }
     sim.finish();

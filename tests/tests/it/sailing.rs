@@ -40,12 +40,6 @@ fn run(s: &Scenario) -> (Simulation, Vec<Vec<Option<Command>>>) {
             .zip(&est)
             .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
             .collect();
-        // Every agent hears every command (`control.peer_timeout_s`).
-        for a in agents.iter_mut() {
-            for c in cmds.iter().flatten() {
-                a.heard(c.sat, c.step);
-            }
-        }
         sim.step_with(&cmds);
         all.push(cmds);
     }
@@ -524,9 +518,11 @@ fn the_adaptive_hold_spends_drag_in_proportion_to_the_out_of_plane_error() {
 }
 
 #[test]
-fn silent_peers_are_left_out_of_the_sailing_laws_centroid() {
-    // Satellite 0's command with peer 3 silent for longer than control.peer_timeout_s
-    // (300 s = 5 steps) is its command from an estimate without peer 3 — and differs
+fn a_peer_no_longer_heard_is_left_out_of_the_sailing_laws_centroid() {
+    // Satellite 0 stops hearing peer 3 after 5 steps (as when 3's agent stops
+    // commanding: the world's channel then carries 3 to nobody). Within
+    // control.peer_timeout_s (300 s = 5 steps) its memory carries 3's last state on;
+    // after it, 0's command is its command from estimates without peer 3 — and differs
     // from the command with peer 3 heard.
     let s = scenario(SIX, &["sim.duration_h=1"]);
     let mut sim = Simulation::new(&s).unwrap();
@@ -534,27 +530,30 @@ fn silent_peers_are_left_out_of_the_sailing_laws_centroid() {
         sim.advance();
     }
     let fresh = || Controller::from_scenario(&s, 0, sim.pixels.clone());
-    // `all` hears everybody, `silent` everybody but 3 (which it sees in its estimates),
-    // `blind` hears everybody and never sees 3: 20 steps.
+    // `all` hears everybody, `silent` everybody but 3 from step 5 on, `blind` never
+    // hears 3: 20 steps.
     let (mut all, mut silent, mut blind) = (fresh(), fresh(), fresh());
     let mut last = None;
-    for _ in 0..20 {
+    for k in 0..20 {
         let est = sim.estimates()[0].clone().unwrap();
         assert_eq!(est.peers.len(), 5);
         let mut without = est.clone();
         without.peers.retain(|p| p.sat != 3);
-        last = Some((
+        let cmds = (
             all.command(&est),
-            silent.command(&est),
+            silent.command(if k < 5 { &est } else { &without }),
             blind.command(&without),
-        ));
-        for p in 1..6 {
-            all.heard(p, sim.step);
-            blind.heard(p, sim.step);
-            if p != 3 {
-                silent.heard(p, sim.step);
-            }
+        );
+        // Heard last at step 4: held through step 9 (300 s old), forgotten at 10.
+        let holds_3 = silent.memory.heard().iter().any(|h| h.sat == 3);
+        assert_eq!(holds_3, k < 10, "step {k}: peer 3 held: {holds_3}");
+        if (5..10).contains(&k) {
+            assert_eq!(
+                cmds.1.averaged, 5,
+                "step {k}: 3 carried on within the timeout"
+            );
         }
+        last = Some(cmds);
         // Every satellite commands (edge-on), so that the world's channel keeps hearing
         // it next step (a sender is heard only while its agent commands).
         let edge_on: Vec<Option<Command>> = (0..sim.satellites())
@@ -572,10 +571,8 @@ fn silent_peers_are_left_out_of_the_sailing_laws_centroid() {
         sim.advance();
     }
     let (c_all, c_silent, c_blind) = last.unwrap();
-    assert_eq!(silent.left_out, 1, "peer 3 is left out");
-    assert_eq!(all.left_out, 0);
     // The same command as without 3 (up to the gain each designed at its first step,
-    // when `silent` still counted 3), far from the command with 3.
+    // when `silent` still heard 3), far from the command with 3.
     let (same, with) = (
         (c_silent.force - c_blind.force).norm(),
         (c_all.force - c_blind.force).norm(),
@@ -583,7 +580,7 @@ fn silent_peers_are_left_out_of_the_sailing_laws_centroid() {
     println!("|silent − blind| = {same:.3e}, |all − blind| = {with:.3e} m/s²");
     assert!(
         same < 0.01 * with,
-        "silent peer 3 still counts: {same:.3e} vs {with:.3e}"
+        "forgotten peer 3 still counts: {same:.3e} vs {with:.3e}"
     );
     assert_eq!(c_silent.averaged, 4);
     assert_eq!(c_all.averaged, 5);
@@ -634,11 +631,6 @@ fn run_recording(s: &Scenario) -> Recorded {
             .zip(&est)
             .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
             .collect();
-        for a in agents.iter_mut() {
-            for c in cmds.iter().flatten() {
-                a.heard(c.sat, c.step);
-            }
-        }
         drag.push(sim.dv_drag.clone());
         lifting.push(agents.iter().map(|a| a.sailing.last.lifting).collect());
         sim.step_with(&cmds);
@@ -765,11 +757,6 @@ fn arc_trims(arc_trim_down: &str) -> (usize, usize, usize) {
             if cmd.attitude.theta <= max_lift {
                 let lift = aero::g(cmd.attitude.theta, &c).abs();
                 less_lift += usize::from(lift < aero::g(d.law_theta, &c).abs() - 1e-12);
-            }
-        }
-        for a in agents.iter_mut() {
-            for c in cmds.iter().flatten() {
-                a.heard(c.sat, c.step);
             }
         }
         sim.step_with(&cmds);
