@@ -634,6 +634,7 @@ fn agents_read_nothing_but_their_estimates() {
     // heartbeats"). Now an agent's row is all it reads: while the run steps, the
     // commands service has one subscriber (the world's), the pins service none, and
     // the estimates service one per agent.
+    use iceoryx2::service::port_factory::PortFactory as _;
     use msgs::ipc;
     let d = tmp_dir("agents-read");
     let scen = paced_scenario(&d, 1.0);

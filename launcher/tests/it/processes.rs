@@ -480,7 +480,7 @@ fn wait_agent_ready(id: &str, g: &mut Guard) {
                 .filter(|p| p.to_string_lossy().ends_with(e))
                 .count()
         };
-        ends("node.details") == 1 && ends(".service") >= 4
+        ends("node.details") == 1 && ends(".service") >= 3
     });
     println!("agent ready {:.2} s after its start", t.as_secs_f64());
 }
