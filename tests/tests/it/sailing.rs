@@ -909,11 +909,6 @@ fn builder_steps(extra: &[&str]) -> Vec<(bool, f64, f64)> {
                 out.push((d.in_arc, flown, d.law_drag));
             }
         }
-        for a in agents.iter_mut() {
-            for c in cmds.iter().flatten() {
-                a.heard(c.sat, c.step);
-            }
-        }
         sim.step_with(&cmds);
     }
     sim.finish();
