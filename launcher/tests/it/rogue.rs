@@ -442,7 +442,9 @@ fn a_killed_agents_spoofed_commands_are_ignored() {
         "faults=[{at_h=1.0, sat=3, action=\"kill\"}]",
     ];
     let clean = clean_truth("dead", &extra);
-    let mut r = start("dead", &extra, Some(("dead", 3)), &[]);
+    // Paced (the physics does not see it): without heartbeats the 120 steps take a
+    // fraction of a second, and under load the rogue's Python could attach after them.
+    let mut r = start("dead", &extra, Some(("dead", 3)), &["--pace", "40"]);
     let (st, err) = r.finish(Duration::from_secs(300));
     let rogue = r.rogue_report();
     assert!(st.success(), "skywriter run failed ({st}): {err}");
