@@ -349,13 +349,10 @@ impl Simulation {
         // Everyone hears everyone: the senders are the live satellites but i, and the
         // graph is not kept (the channel knows it is complete).
         let all = self.links.all_hear_all();
-        let faults = !self.links.windows.is_empty();
         let tracked = if all {
             Vec::new()
         } else {
-            crate::links::tracked(i, pos, alive, cfg, |a, b| {
-                faults && self.links.blocked(step, a, b)
-            })
+            crate::links::tracked(i, pos, alive, cfg, |a, b| self.links.blocked(step, a, b))
         };
         let nav = &self.scenario.navigation;
         let (sp, sv) = (nav.position_sigma_m, nav.velocity_sigma_mps);
@@ -382,38 +379,34 @@ impl Simulation {
             packets: Vec::with_capacity(if all { pos.len() } else { tracked.len() }),
             ..Default::default()
         };
-        let mut send = |j: usize, out: &mut Outgoing| {
-            if !crate::links::broadcasts(j, step, cfg.period_steps) {
-                return;
-            }
-            out.sent += 1;
-            if crate::links::lost(cfg.seed, step, i, j, cfg.loss) {
-                out.lost += 1;
-                return;
-            }
+        // Sender j's state relative to i, as i measures it.
+        let mut measure = |j: usize| {
             let mut rel = relative_in_frame(&f, &si, &self.prop.bodies[j].state);
             if noisy {
                 rel.p += noise(sp);
                 rel.v += noise(sv);
             }
-            out.packets.push(Peer { sat: j, rel });
+            Peer { sat: j, rel }
         };
         if all {
             // Every live satellite but i broadcasts now and nothing is lost.
             for (j, p) in pos.iter().enumerate() {
                 if j != i && p.is_some() && alive[j] {
-                    let mut rel = relative_in_frame(&f, &si, &self.prop.bodies[j].state);
-                    if noisy {
-                        rel.p += noise(sp);
-                        rel.v += noise(sv);
-                    }
-                    out.packets.push(Peer { sat: j, rel });
+                    out.packets.push(measure(j));
                 }
             }
             out.sent = out.packets.len() as u64;
         } else {
             for &j in &tracked {
-                send(j, &mut out);
+                if !crate::links::broadcasts(j, step, cfg.period_steps) {
+                    continue;
+                }
+                out.sent += 1;
+                if crate::links::lost(cfg.seed, step, i, j, cfg.loss) {
+                    out.lost += 1;
+                    continue;
+                }
+                out.packets.push(measure(j));
             }
         }
         out.own = Some(if noisy {
