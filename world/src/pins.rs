@@ -114,9 +114,9 @@ impl Pins {
     }
 
     /// Pins every unpinned satellite whose publisher is among `pubs`: named `agent-k`
-    /// and of the expected process. Returns how many were pinned.
-    pub fn resolve(&mut self, pubs: &[PublisherInfo]) -> usize {
-        let mut done = 0;
+    /// and of the expected process. Returns the satellites pinned (in the order met).
+    pub fn resolve(&mut self, pubs: &[PublisherInfo]) -> Vec<usize> {
+        let mut done = Vec::new();
         for p in pubs {
             let Some(k) = ipc::agent_index(&p.name) else {
                 continue;
@@ -133,7 +133,7 @@ impl Pins {
                 self.pinned[k] = Some((p.id, p.pid));
                 self.by_id.insert(p.id, k);
                 self.changed = true;
-                done += 1;
+                done.push(k);
             }
         }
         done
@@ -353,21 +353,21 @@ mod tests {
             info("agent-1", 10, 101),
             info("agent-2", 11, 102),
         ];
-        assert_eq!(p.resolve(&pubs), 2);
+        assert_eq!(p.resolve(&pubs), vec![0, 1]);
         assert!(p.is(0, 9) && !p.is(0, 7) && p.is(1, 10));
         assert!(!p.all_pinned() && !p.pending());
         assert_eq!(p.sat_of(10), Some(1));
         // Satellite 2's process becomes known: pinned on the next resolve.
         p.expect(2, 102);
         assert!(p.pending());
-        assert_eq!(p.resolve(&pubs), 1);
+        assert_eq!(p.resolve(&pubs), vec![2]);
         assert!(p.all_pinned());
         // A restart of 1 unpins its old publisher until the new one appears.
         p.changed = false;
         p.expect(1, 201);
         assert!(p.changed && !p.is(1, 10) && p.sat_of(10).is_none());
-        assert_eq!(p.resolve(&pubs), 0);
-        assert_eq!(p.resolve(&[info("agent-1", 12, 201)]), 1);
+        assert_eq!(p.resolve(&pubs), Vec::<usize>::new());
+        assert_eq!(p.resolve(&[info("agent-1", 12, 201)]), vec![1]);
         assert!(p.is(1, 12));
         let t = p.table();
         assert_eq!((t[1].pid, t[1].id()), (201, 12));
@@ -375,7 +375,7 @@ mod tests {
         // agent): unpinned, then pinned to that process's publisher of the name.
         p.expect(1, 201);
         assert!(!p.is(1, 12) && p.pending());
-        assert_eq!(p.resolve(&[info("agent-1", 13, 201)]), 1);
+        assert_eq!(p.resolve(&[info("agent-1", 13, 201)]), vec![1]);
         assert!(p.is(1, 13) && p.sat_of(12).is_none());
     }
 

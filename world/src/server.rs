@@ -717,7 +717,13 @@ fn serve(
             }
         }
         if pins.pending() {
-            pins.resolve(&ipc::publishers(&cmd));
+            // A publisher pinned anew (an agent restarted on another host: the relay
+            // speaks for it again) is waited for again from this step on: without it,
+            // an agent marked gone is never expected, and its answers — a relay's
+            // round trip behind the local agents' — arrive after every gather (late).
+            for k in pins.resolve(&ipc::publishers(&cmd)) {
+                live[k] = true;
+            }
         }
         if pins.changed {
             publish_pins(pins, &pins_pub, step, n)?;
