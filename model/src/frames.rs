@@ -85,6 +85,7 @@ impl OrbitalFrame {
         self.rot.row(2).transpose()
     }
     /// ECI vector → OSK components.
+    #[inline]
     pub fn to_local(&self, v: &V3) -> V3 {
         self.rot * v
     }
@@ -93,6 +94,7 @@ impl OrbitalFrame {
         self.rot.transpose() * v
     }
     /// The frame's angular velocity in OSK components, ω e2 = (0, ω, 0).
+    #[inline]
     pub fn omega_local(&self) -> V3 {
         V3::new(0.0, self.omega, 0.0)
     }
@@ -115,6 +117,7 @@ pub fn relative_state(i: &Cartesian, j: &Cartesian) -> Relative {
 }
 
 /// [`relative_state`] with OSK_i already built (the frame of `i`).
+#[inline]
 pub fn relative_in_frame(f: &OrbitalFrame, i: &Cartesian, j: &Cartesian) -> Relative {
     let p = f.to_local(&(j.r - i.r));
     let v = f.to_local(&(j.v - i.v)) - f.omega_local().cross(&p);

@@ -412,6 +412,22 @@ fn max_age_steps(timeout_s: f64, step_s: f64) -> Option<u64> {
 /// Returns true when `row` held exactly the senders known (then every entry is now at
 /// step ≥ `sent`).
 fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) -> bool {
+    // The common case first, in one pass: the same senders as before (then `row` is
+    // ascending, as `known` is). The entries of a matching prefix are brought to `sent`
+    // on the way, as either merge below would do for them.
+    if known.len() == row.len() {
+        let mut same = true;
+        for (k, p) in known.iter_mut().zip(row) {
+            if k.0 != p.sat {
+                same = false;
+                break;
+            }
+            k.1 = k.1.max(sent);
+        }
+        if same {
+            return true;
+        }
+    }
     let ascending = row.windows(2).all(|w| w[0].sat < w[1].sat);
     if !ascending {
         for p in row {
@@ -421,13 +437,6 @@ fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) -> bool 
             }
         }
         return false;
-    }
-    if known.len() == row.len() && known.iter().zip(row).all(|(k, p)| k.0 == p.sat) {
-        // The common case: the same senders as before.
-        for k in known.iter_mut() {
-            k.1 = k.1.max(sent);
-        }
-        return true;
     }
     let mut merged = Vec::with_capacity(known.len() + row.len());
     let (mut a, mut b) = (known.iter().peekable(), row.iter().peekable());

@@ -119,7 +119,7 @@ impl Environment {
     /// Nothing planned (f = 0, or no authority k ≤ 0) gives nothing, as in the
     /// propagator (0 · k_true/0 would be NaN).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn planned_force(
         &self,
         slow: &SlowTerms,

@@ -64,7 +64,9 @@ pub struct Propagator {
 }
 
 /// Right-hand side ẏ = f(t, y) for one satellite (thesis eq. 4 with eq. 5–6).
-#[inline]
+/// Always inlined: the integrator calls it at every stage, and (with the show's
+/// time-dependent [`rhs_at`] beside it) the compiler otherwise keeps it a call.
+#[inline(always)]
 pub fn rhs(env: &Environment, slow: &SlowTerms, act: &Actuation, fluct: f64, y: &Y) -> Y {
     let r = V3::new(y[0], y[1], y[2]);
     let v = V3::new(y[3], y[4], y[5]);

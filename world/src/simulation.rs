@@ -379,20 +379,14 @@ impl Simulation {
             packets: Vec::with_capacity(if all { pos.len() } else { tracked.len() }),
             ..Default::default()
         };
-        // Sender j's state relative to i, as i measures it.
-        let mut measure = |j: usize| {
-            let mut rel = relative_in_frame(&f, &si, &self.prop.bodies[j].state);
-            if noisy {
-                rel.p += noise(sp);
-                rel.v += noise(sv);
-            }
-            Peer { sat: j, rel }
-        };
+        let bodies = &self.prop.bodies;
+        let sigmas = noisy.then_some((sp, sv));
         if all {
             // Every live satellite but i broadcasts now and nothing is lost.
             for (j, p) in pos.iter().enumerate() {
                 if j != i && p.is_some() && alive[j] {
-                    out.packets.push(measure(j));
+                    let rel = measured(&f, &si, &bodies[j].state, sigmas, &mut noise);
+                    out.packets.push(Peer { sat: j, rel });
                 }
             }
             out.sent = out.packets.len() as u64;
@@ -406,7 +400,8 @@ impl Simulation {
                     out.lost += 1;
                     continue;
                 }
-                out.packets.push(measure(j));
+                let rel = measured(&f, &si, &bodies[j].state, sigmas, &mut noise);
+                out.packets.push(Peer { sat: j, rel });
             }
         }
         out.own = Some(if noisy {
@@ -728,6 +723,27 @@ impl Simulation {
         self.prepare_estimates();
         self.record();
     }
+}
+
+/// Sender j's state relative to receiver i, as i measures it: the truth in i's orbital
+/// frame (`relative_in_frame`, docs/design.md §2) plus Gaussian noise of σ = `sigmas`
+/// (position, velocity) when there is noise. A function of its own, inlined into the
+/// receiver's loop: as a closure shared by both of the loop's branches it was not
+/// inlined and cost as much again as the frame transformation itself.
+#[inline(always)]
+fn measured(
+    f: &OrbitalFrame,
+    si: &Cartesian,
+    sj: &Cartesian,
+    sigmas: Option<(f64, f64)>,
+    noise: &mut impl FnMut(f64) -> V3,
+) -> Relative {
+    let mut rel = relative_in_frame(f, si, sj);
+    if let Some((sp, sv)) = sigmas {
+        rel.p += noise(sp);
+        rel.v += noise(sv);
+    }
+    rel
 }
 
 #[cfg(test)]
