@@ -801,6 +801,9 @@ async fn run_async(
                                         manual.push(serde_json::json!({
                                             "action": "restart-host", "host": name, "source": "manual",
                                             "step": step, "at_h": step as f64 * s.sim.step_s / 3600.0,
+                                            // The host answers when its agents run again: the
+                                            // world's step by then (starting them takes steps).
+                                            "done_step": last_step,
                                             "wall_s": at, "result": answer,
                                         }));
                                     }

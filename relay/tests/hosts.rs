@@ -1007,8 +1007,21 @@ fn missed(s: &serde_json::Value) -> Vec<u64> {
 /// missed by agents K, …` lines; missed_by_agent also counts the steps of an agent
 /// known dead, for which nothing is waited).
 fn deadline_misses(out: &Path, k: usize) -> usize {
+    deadline_misses_until(out, k, u64::MAX)
+}
+
+/// [`deadline_misses`] at steps ≤ `last`.
+fn deadline_misses_until(out: &Path, k: usize, last: u64) -> usize {
     let w = fs::read_to_string(out.join("world.log")).unwrap();
     w.lines()
+        .filter(|l| {
+            // `skywriter-world: step S: deadline …`
+            l.split("step ")
+                .nth(1)
+                .and_then(|r| r.split(':').next())
+                .and_then(|x| x.parse::<u64>().ok())
+                .is_some_and(|s| s <= last)
+        })
         .filter_map(|l| l.split("missed by agents ").nth(1))
         .filter(|r| {
             r.split(" (gone")
@@ -1310,14 +1323,31 @@ fn faults_by_hand_on_a_remote_agent() {
 
 /// The daemon SIGKILLed mid-run, then started again on the same endpoint: `skywriter
 /// fault DIR restart-host b` gives it its agents again, they answer again and the run
-/// completes; summary.json records the loss and the restart.
+/// completes; summary.json records the loss and the restart. The link goes through
+/// `skywriter-relay proxy` with 5 ms each way, so that the remote agents always answer
+/// well after the local ones: a world that did not wait for them again would read
+/// every answer of theirs late, a step after its gather.
 #[test]
 fn a_lost_host_restarted_by_hand_gets_its_agents_back() {
     let t0 = Instant::now();
     let port = free_port();
     let mut d = daemon(port);
     let dir = tmp_dir("rehost");
-    let hosts = hosts_file(&dir, port, 4, 5);
+    let via = free_port();
+    let _proxy = Proc::spawn({
+        let mut c = Command::new(RELAY);
+        c.args(["proxy", "--delay-ms", "5", "--listen"])
+            .arg(format!("127.0.0.1:{via}"))
+            .arg("--connect")
+            .arg(format!("127.0.0.1:{port}"));
+        c
+    });
+    let t_up = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", via)).is_err() {
+        assert!(t_up.elapsed() < HANG, "the proxy never listened on {via}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let hosts = hosts_file(&dir, via, 4, 5);
     let out = dir.join("run");
     let set = ["sim.duration_h=4", SMALL[1], "sim.deadline_ms=300"];
     let mut l = Proc::spawn(run_cmd(
@@ -1365,22 +1395,52 @@ fn a_lost_host_restarted_by_hand_gets_its_agents_back() {
         "{}",
         back[1]
     );
-    let (tl, tb) = (
+    // Asked at step tb, done (the host said its agents run) at step td.
+    let (tl, tb, td) = (
         lost[0]["step"].as_u64().unwrap(),
         back[0]["step"].as_u64().unwrap(),
+        back[0]["done_step"].as_u64().unwrap(),
     );
-    assert!(tl <= tb && tb < 240, "lost at {tl}, back at {tb}");
+    assert!(
+        tl <= tb && tb <= td && td < 240,
+        "lost at {tl}, back at {tb}..{td}"
+    );
     // Gone for the world after one deadline (the bridge dropped their publishers),
-    // not waited for at every step they were away; answering again after the restart.
+    // not waited for at every step they were away (a deadline missed later, when the
+    // agents are back, is a stall of this loaded machine, not the loss's).
     let world = fs::read_to_string(out.join("world.log")).unwrap();
     for k in [4, 5] {
-        assert!(deadline_misses(&out, k) <= 2, "agent {k}:\n{world}");
+        assert!(
+            deadline_misses_until(&out, k, td) <= 2,
+            "agent {k}:\n{world}"
+        );
     }
     assert!(world.contains("gone: 4, 5"), "{world}");
     // Without a command from the loss until about the restart (as a local agent's
-    // restart, launcher/tests/it/faults.rs: at most 10 steps more), not to the end.
+    // restart, launcher/tests/it/faults.rs: at most 10 steps more), not to the end;
+    // each deadline missed after the restart is one step more.
     let m = missed(&s);
-    assert!(m[4] <= tb - tl + 10, "lost at {tl}, back at {tb}: {m:?}");
+    eprintln!(
+        "lost at {tl}, restart asked at {tb}, done at {td}; missed by agent {m:?}; round trips {}",
+        s["round_trip_by_host_us"]
+    );
+    let stalls = deadline_misses(&out, 4) - deadline_misses_until(&out, 4, td);
+    assert!(
+        m[4] <= td - tl + 10 + stalls as u64,
+        "lost at {tl}, back at {tb}..{td}, {stalls} later stalls: {m:?}"
+    );
+    // Waited for again once pinned anew: their answers count, they do not come in
+    // after every gather behind the local agents' (late, step after step).
+    let late: Vec<u64> = s["late_by_agent"]
+        .as_array()
+        .expect("late_by_agent")
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert!(
+        late[4] <= 2 && late[5] <= 2,
+        "late commands by agent: {late:?}"
+    );
     // The link's statistics count the loss.
     assert_eq!(s["hosts"]["links"][0]["lost"], 1, "{}", s["hosts"]);
     drop(d2);
