@@ -289,7 +289,12 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
 
     // Out-of-plane: damping of the error oscillation, saturated (bang-bang when far).
     let ay_want = -2.0 * cfg.y_damping * w * own.v.y;
-    let zsign = if est.step.is_multiple_of(2) {
+    // The lateral force not wanted cross-track goes radially: against the in-plane
+    // ellipse error's ż with `radial_damp` (a radial Δv moves C2 = ż/ω by Δv/ω and
+    // leaves the drift alone), else alternating so that it averages out.
+    let zsign = if cfg.radial_damp && own.v.z != 0.0 {
+        -own.v.z.signum()
+    } else if est.step.is_multiple_of(2) {
         1.0
     } else {
         -1.0
@@ -393,7 +398,9 @@ pub fn command(ctrl: &mut Controller, est: &Estimate) -> Command {
                 };
                 let pr = price - cfg.trim_weight * sb * beta_drag - cfg.drift_weight * drift;
                 let a = wy.hypot(wz);
-                let ch = table.best(a, pr);
+                // `radial_tilt`: θ from the out-of-plane benefit alone; wz only turns
+                // the lift (below).
+                let ch = table.best(if cfg.radial_tilt { wy.abs() } else { a }, pr);
                 (law_drag, law_theta) = (ch.drag, ch.theta);
                 // The swarm's margin on top of the arcs, and the in-plane LQR's trim around
                 // it (two-sided wherever the margin leaves room, also between the arcs).

@@ -54,6 +54,17 @@ pub struct SailingConfig {
     pub radial_weight: f64,
     /// Ellipse error (m) at which the weights above apply in full (less in proportion).
     pub trim_full_m: f64,
+    /// Phased: `radial_weight` only turns a building satellite's lift, θ stays the law's
+    /// θ*(|w_y|) (false: θ from |w| = hypot(w_y, w_z), which raises θ and the drag). The
+    /// lift is tilted by χ = atan(w_z/|w_y|) towards the radial push that shrinks the
+    /// in-plane ellipse error: first order in in-plane control (a radial Δv moves C2 by
+    /// Δv/ω), second order (1 − cos χ) in out-of-plane lift, nothing in drag.
+    pub radial_tilt: bool,
+    /// The radial part of the lateral force a satellite does not want cross-track
+    /// points against its in-plane ellipse error, −sign(ż) (false: alternating ±e3 from
+    /// step to step). A radial Δv moves C2 = ż/ω by Δv/ω and leaves the drift
+    /// (δa = 2(ẋ/ω + 2z)) alone: free in-plane damping from lift that is flown anyway.
+    pub radial_damp: bool,
     /// Phased: a building satellite adds this drag (per unit k) between its arcs while
     /// its in-plane ellipse error is at least `lift_tol_m` and the instant is within
     /// ±`pulse_deg` of the one where drag shrinks that error fastest (the bottom of
@@ -140,6 +151,8 @@ impl Default for SailingConfig {
             trim_weight: 0.0,
             radial_weight: 0.0,
             trim_full_m: 500.0,
+            radial_tilt: false,
+            radial_damp: false,
             pulse_drag: 0.0,
             pulse_deg: 45.0,
             drift_weight: 0.0,

@@ -1012,3 +1012,284 @@ fn phased_altitude_lost_matches_two_drag_dv_over_n() {
         "Δa measured {measured:.0} m vs −2Δv_drag/n {predicted:.0} m"
     );
 }
+
+/// In-plane ellipse error size b = |(C2, C3)| (HCW: z − z_c = C2 sin ωt + C3 cos ωt,
+/// C2 = ż/ω, C3 = −2ẋ/ω − 3z) and drift δa = 2(ẋ/ω + 2z) of an error state.
+fn ellipse_and_drift(p: V3, v: V3, w: f64) -> (f64, f64) {
+    let (c2, c3) = (v.z / w, -2.0 * v.x / w - 3.0 * p.z);
+    (c2.hypot(c3), 2.0 * (v.x / w + 2.0 * p.z))
+}
+
+/// SIX, 6 h, phased law, nobody building (`lift_tol_m` far above every amplitude) and
+/// neither the in-plane LQR nor the out-of-plane damping (`y_damping = 0`): every
+/// satellite flies the swarm level with all of its lift radial, `radial_damp` on or off. Per satellite: (ellipse
+/// error b after the 1st orbit, b at the end, δa after the 1st orbit, δa at the end),
+/// the world's recorded lift Δv between the two), every step's (radial force, ż
+/// error) of every command with lateral force, and ω.
+fn radial_damp_run(on: bool) -> (Vec<(f64, f64, f64, f64, f64)>, Vec<(f64, f64)>, f64) {
+    let damp = format!("control.sailing.radial_damp={on}");
+    let sets: Vec<&str> = PHASED
+        .iter()
+        .copied()
+        .chain([
+            "sim.duration_h=6",
+            "control.sailing.lift_tol_m=1e6",
+            "control.sailing.inplane=false",
+            "control.sailing.y_damping=0",
+            damp.as_str(),
+        ])
+        .collect();
+    let s = scenario(SIX, &sets);
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let n = sim.satellites();
+    let w = sim.clock.omega0;
+    let mut agents: Vec<Controller> = (0..n)
+        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
+        .collect();
+    let orbit = (std::f64::consts::TAU / w / s.sim.step_s).round() as u64;
+    let (mut first, mut last) = (vec![(0.0, 0.0); n], vec![(0.0, 0.0); n]);
+    let mut lift0 = vec![0.0; n];
+    let mut pushes = Vec::new();
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        for (k, (a, cmd)) in agents.iter().zip(&cmds).enumerate() {
+            let (Some(cmd), d) = (cmd, a.sailing.last) else {
+                continue;
+            };
+            assert!(!d.lifting, "nobody builds here");
+            let eb = ellipse_and_drift(d.error_p, d.error_v, w);
+            if sim.step == orbit {
+                first[k] = eb;
+                lift0[k] = sim.dv_lift[k];
+            }
+            last[k] = eb;
+            if cmd.force.z.abs() > 1e-3 * cmd.k {
+                pushes.push((cmd.force.z, d.error_v.z));
+            }
+        }
+        sim.step_with(&cmds);
+    }
+    sim.finish();
+    let per_sat = (0..n)
+        .map(|k| {
+            let lift = sim.dv_lift[k] - lift0[k];
+            (first[k].0, last[k].0, first[k].1, last[k].1, lift)
+        })
+        .collect();
+    (per_sat, pushes, w)
+}
+
+#[test]
+fn radial_damp_shrinks_the_inplane_ellipse_for_free_and_leaves_the_drift() {
+    // A radial Δv moves the ellipse phasor's C2 = ż/ω by Δv/ω and does not enter the
+    // drift δa = 2(ẋ/ω + 2z) (HCW). With `radial_damp` the radial part of the lift that
+    // is flown anyway (the swarm level's θ makes it; only its sign is chosen) points
+    // against ż at every step, so the ellipse error b shrinks at the bang-bang rate
+    // db/dt = (2/π) a_r/ω: over 5 orbits by (2/π)·Δv_lift/ω with the world's recorded
+    // lift Δv (all of it radial here) while b stays well above zero — each satellite
+    // within 20 % (measured −18 … +11 %: the errors are taken from the centroid, which
+    // the other five's pushes move), their mean within 10 % (measured −6 %).
+    // Alternating ±e3 (off) it does not move; the drift is the same either way.
+    let (on, pushes, w) = radial_damp_run(true);
+    let (off, _, _) = radial_damp_run(false);
+    eprintln!("radial_damp on (b0, b1, da0, da1, lift Δv): {on:.3?}");
+    eprintln!("radial_damp off (b0, b1, da0, da1, lift Δv): {off:.3?}");
+    assert!(
+        pushes.len() > 1000,
+        "{} steps with radial force",
+        pushes.len()
+    );
+    let along = pushes.iter().filter(|(f, vz)| f * vz > 0.0).count();
+    assert_eq!(
+        along,
+        0,
+        "{along} of {} radial pushes along ż",
+        pushes.len()
+    );
+    let (mut checked, mut ratio) = (0, 0.0);
+    for (k, (a, b)) in on.iter().zip(&off).enumerate() {
+        let predicted = 2.0 / std::f64::consts::PI * a.4 / w;
+        assert!(
+            predicted > 100.0,
+            "satellite {k}: predicted decrement {predicted:.0} m"
+        );
+        if a.1 > 150.0 {
+            checked += 1;
+            ratio += (a.0 - a.1) / predicted;
+            assert!(
+                ((a.0 - a.1) - predicted).abs() < 0.2 * predicted,
+                "satellite {k}: ellipse error {:.0} → {:.0} m, (2/π)Δv_lift/ω = {predicted:.0} m",
+                a.0,
+                a.1
+            );
+        } else {
+            assert!(
+                a.0 - a.1 > 0.5 * a.0,
+                "satellite {k}: {:.0} → {:.0} m",
+                a.0,
+                a.1
+            );
+        }
+        assert!(
+            (b.1 - b.0).abs() < 10.0,
+            "satellite {k}: alternating, the ellipse error {:.0} → {:.0} m",
+            b.0,
+            b.1
+        );
+        // Drift: the same with or without (radial pushes do not change δa).
+        assert!(
+            (a.3 - a.2 - (b.3 - b.2)).abs() < 10.0,
+            "satellite {k}: δa change {:.0} m (damped) vs {:.0} m (alternating)",
+            a.3 - a.2,
+            b.3 - b.2
+        );
+    }
+    assert!(checked >= 4, "{checked} satellites far from b = 0");
+    let ratio = ratio / checked as f64;
+    assert!(
+        (ratio - 1.0).abs() < 0.1,
+        "mean decrement / (2/π)Δv_lift/ω = {ratio:.3}"
+    );
+}
+
+/// SIX, 3 h, phased law with `radial_weight = 0.5`, no margin and no builders' trim
+/// (the drag flown is exactly the law's), `radial_tilt` on or off: every building
+/// satellite's arc step as (θ flown, θ* of |w_y| alone from the table, the radial
+/// force / k, the ż error, lateral force / k), and the swarm's drag Δv over the run.
+fn radial_tilt_run(on: bool) -> (Vec<(f64, f64, f64, f64, f64)>, f64) {
+    let tilt = format!("control.sailing.radial_tilt={on}");
+    let sets: Vec<&str> = PHASED
+        .iter()
+        .copied()
+        .chain([
+            "sim.duration_h=3",
+            "control.sailing.margin_drag=0",
+            "control.sailing.lifter_trim=0",
+            "control.sailing.radial_weight=0.5",
+            tilt.as_str(),
+        ])
+        .collect();
+    let s = scenario(SIX, &sets);
+    let c = aero::AeroCoeffs {
+        epsilon: 0.1,
+        eta: 0.1,
+    };
+    let table = agent::arcs::ArcTable::new(&c);
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let mut agents: Vec<Controller> = (0..sim.satellites())
+        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
+        .collect();
+    let mut out = Vec::new();
+    while !sim.done() {
+        let est = sim.estimates();
+        let cmds: Vec<Option<Command>> = agents
+            .iter_mut()
+            .zip(&est)
+            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
+            .collect();
+        for (a, cmd) in agents.iter().zip(&cmds) {
+            let (Some(cmd), d) = (cmd, a.sailing.last) else {
+                continue;
+            };
+            if !(d.lifting && d.in_arc) || cmd.k <= 0.0 {
+                continue;
+            }
+            // |w_y| = |ė_y|/(ωA) from the agent's error, with the clock's ω (the
+            // tracking phase's differs from it by far less than a table step).
+            let w = sim.clock.omega0;
+            let wy = (-d.error_v.y / (w * d.amp_y)).abs();
+            let star = table.best(wy, d.price).theta;
+            let lat = cmd.force.y.hypot(cmd.force.z) / cmd.k;
+            out.push((
+                cmd.attitude.theta,
+                star,
+                cmd.force.z / cmd.k,
+                d.error_v.z,
+                lat,
+            ));
+        }
+        sim.step_with(&cmds);
+    }
+    sim.finish();
+    let drag = sim.dv_drag.iter().sum::<f64>();
+    (out, drag)
+}
+
+#[test]
+fn phased_radial_tilt_turns_the_lift_radially_and_keeps_the_laws_drag() {
+    // With `radial_tilt` a builder's θ is the law's θ*(|w_y|) — the in-plane weight only
+    // turns the lift towards the radial push that shrinks its ellipse error (−sign ż):
+    // first order in in-plane control, nothing in drag. Without it the weight enters
+    // |w| = hypot(w_y, w_z) and raises θ above θ*(|w_y|), and the drag with it.
+    let (on, drag_on) = radial_tilt_run(true);
+    let (off, drag_off) = radial_tilt_run(false);
+    let (_, drag_none) = {
+        // The same run without any radial weight: the law's own drag.
+        let sets: Vec<&str> = PHASED
+            .iter()
+            .copied()
+            .chain([
+                "sim.duration_h=3",
+                "control.sailing.margin_drag=0",
+                "control.sailing.lifter_trim=0",
+            ])
+            .collect();
+        let s = scenario(SIX, &sets);
+        let (sim, _, _, _) = run_recording(&s);
+        ((), sim.dv_drag.iter().sum::<f64>())
+    };
+    eprintln!(
+        "swarm drag Δv: tilt {drag_on:.3}, raise {drag_off:.3}, no radial weight {drag_none:.3} m/s"
+    );
+    assert!(on.len() > 100, "{} arc steps", on.len());
+    // θ within one table step (0.125°) of θ*(|w_y|) at every arc step.
+    let off_star = on
+        .iter()
+        .filter(|s| (s.0 - s.1).abs() > 0.13f64.to_radians())
+        .count();
+    assert_eq!(
+        off_star,
+        0,
+        "{off_star} of {} arc steps off θ*(|w_y|)",
+        on.len()
+    );
+    // The lift is tilted (a radial part at many steps), and always against ż.
+    let tilted: Vec<_> = on.iter().filter(|s| s.2.abs() > 0.05 * s.4).collect();
+    assert!(
+        tilted.len() > on.len() / 5,
+        "{} of {} arc steps tilted",
+        tilted.len(),
+        on.len()
+    );
+    let along = tilted.iter().filter(|s| s.2 * s.3 > 0.0).count();
+    assert_eq!(
+        along,
+        0,
+        "{along} of {} tilted steps push along ż",
+        tilted.len()
+    );
+    // Without the tilt θ is above θ*(|w_y|) at many steps; with it the swarm's drag is
+    // the law's (no radial weight) within 2 %, and below the raised one's.
+    let raised = off
+        .iter()
+        .filter(|s| s.0 > s.1 + 0.13f64.to_radians())
+        .count();
+    assert!(
+        raised > off.len() / 5,
+        "raise: {raised} of {} arc steps above θ*(|w_y|)",
+        off.len()
+    );
+    assert!(
+        (drag_on - drag_none).abs() < 0.02 * drag_none,
+        "tilt: swarm drag Δv {drag_on:.3} vs the law's {drag_none:.3} m/s"
+    );
+    assert!(
+        drag_off > drag_on,
+        "raise {drag_off:.3} vs tilt {drag_on:.3} m/s"
+    );
+}
