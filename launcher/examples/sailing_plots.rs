@@ -419,6 +419,65 @@ fn front(out: &std::path::Path) {
             ],
         });
     }
+    // The in-plane ellipse steered by the radial part of the lift (`radial_tilt`: a
+    // builder's lift turned, θ kept; `radial_damp`: the lift not wanted cross-track
+    // against ż), after the groups above so that they keep their colours.
+    let tilt = |c: &str, m: &str, p: &str, rw: &str, damp: bool| {
+        let mut v = w(&[
+            &format!("control.sailing.coast_trim={c}"),
+            &format!("control.sailing.margin_drag={m}"),
+            &format!("control.sailing.price={p}"),
+            "control.sailing.radial_tilt=true",
+            &format!("control.sailing.radial_weight={rw}"),
+        ]);
+        if damp {
+            v.push("control.sailing.radial_damp=true".into());
+        }
+        v
+    };
+    let mut lt = tilt("0", "0", "0.12", "0.2", true);
+    lt.push("control.sailing.lifter_trim=0.25".into());
+    for (launch, g, sets) in [
+        (
+            "uniform",
+            "350 km phased + radial tilt / damp, uniform",
+            tilt("0.3", "0.02", "0.13", "0.1", true),
+        ),
+        (
+            "uniform",
+            "350 km phased + radial tilt / damp, uniform",
+            tilt("0.3", "0.02", "0.13", "0.2", true),
+        ),
+        (
+            "uniform",
+            "350 km phased + radial tilt / damp, uniform",
+            tilt("0", "0", "0.125", "0.5", false),
+        ),
+        ("uniform", "350 km phased + radial tilt / damp, uniform", lt),
+        (
+            "uniform",
+            "350 km phased + radial tilt / damp, uniform",
+            w(&["control.sailing.radial_damp=true"]),
+        ),
+        (
+            "seeded",
+            "350 km phased + radial tilt / damp, seeded",
+            tilt("0.5", "0.02", "0.13", "0.1", true),
+        ),
+        (
+            "seeded",
+            "350 km phased + radial tilt / damp, seeded",
+            w(&["control.sailing.radial_damp=true"]),
+        ),
+    ] {
+        let mut v = vec![format!("launch.plan={launch}")];
+        v.extend(sets);
+        rows.push(FrontRow {
+            group: g,
+            scenario: f350,
+            sets: v,
+        });
+    }
     let done: Vec<(TradePoint, String)> = rows
         .par_iter()
         .map(|r| {
@@ -608,6 +667,8 @@ fn draw_front<DB: DrawingBackend>(
         RGBColor(44, 160, 44),
         RGBColor(200, 0, 120),
         RGBColor(0, 120, 110),
+        RGBColor(255, 170, 0),
+        RGBColor(90, 60, 200),
     ];
     let mut groups: Vec<&str> = Vec::new();
     for p in points {

@@ -1013,6 +1013,13 @@ fn phased_altitude_lost_matches_two_drag_dv_over_n() {
     );
 }
 
+/// Per satellite of [`radial_damp_run`]: (b after the 1st orbit, b at the end, δa after
+/// the 1st orbit, δa at the end, recorded lift Δv between the two), m and m/s.
+type DampSat = (f64, f64, f64, f64, f64);
+/// Per builder's arc step of [`radial_tilt_run`]: (θ flown, θ*(|w_y|), radial force / k,
+/// ż error, lateral force / k).
+type TiltStep = (f64, f64, f64, f64, f64);
+
 /// In-plane ellipse error size b = |(C2, C3)| (HCW: z − z_c = C2 sin ωt + C3 cos ωt,
 /// C2 = ż/ω, C3 = −2ẋ/ω − 3z) and drift δa = 2(ẋ/ω + 2z) of an error state.
 fn ellipse_and_drift(p: V3, v: V3, w: f64) -> (f64, f64) {
@@ -1026,7 +1033,7 @@ fn ellipse_and_drift(p: V3, v: V3, w: f64) -> (f64, f64) {
 /// error b after the 1st orbit, b at the end, δa after the 1st orbit, δa at the end),
 /// the world's recorded lift Δv between the two), every step's (radial force, ż
 /// error) of every command with lateral force, and ω.
-fn radial_damp_run(on: bool) -> (Vec<(f64, f64, f64, f64, f64)>, Vec<(f64, f64)>, f64) {
+fn radial_damp_run(on: bool) -> (Vec<DampSat>, Vec<(f64, f64)>, f64) {
     let damp = format!("control.sailing.radial_damp={on}");
     let sets: Vec<&str> = PHASED
         .iter()
@@ -1161,7 +1168,7 @@ fn radial_damp_shrinks_the_inplane_ellipse_for_free_and_leaves_the_drift() {
 /// (the drag flown is exactly the law's), `radial_tilt` on or off: every building
 /// satellite's arc step as (θ flown, θ* of |w_y| alone from the table, the radial
 /// force / k, the ż error, lateral force / k), and the swarm's drag Δv over the run.
-fn radial_tilt_run(on: bool) -> (Vec<(f64, f64, f64, f64, f64)>, f64) {
+fn radial_tilt_run(on: bool) -> (Vec<TiltStep>, f64) {
     let tilt = format!("control.sailing.radial_tilt={on}");
     let sets: Vec<&str> = PHASED
         .iter()
