@@ -26,13 +26,17 @@ theta_lift_deg = 32.0
 arc_deg = 45.0
 "#;
 
-/// Steps a scenario to the end; returns the simulation and every command given.
-fn run(s: &Scenario) -> (Simulation, Vec<Vec<Option<Command>>>) {
+/// Steps a scenario to the end as the in-process runner does, one agent per
+/// satellite; `each` sees every step's simulation (before the step), agents and
+/// commands. Returns the finished simulation.
+fn fly(
+    s: &Scenario,
+    mut each: impl FnMut(&Simulation, &[Controller], &[Option<Command>]),
+) -> Simulation {
     let mut sim = Simulation::new(s).expect("scenario");
     let mut agents: Vec<Controller> = (0..sim.satellites())
         .map(|k| Controller::from_scenario(s, k, sim.pixels.clone()))
         .collect();
-    let mut all = Vec::new();
     while !sim.done() {
         let est = sim.estimates();
         let cmds: Vec<Option<Command>> = agents
@@ -40,10 +44,17 @@ fn run(s: &Scenario) -> (Simulation, Vec<Vec<Option<Command>>>) {
             .zip(&est)
             .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
             .collect();
+        each(&sim, &agents, &cmds);
         sim.step_with(&cmds);
-        all.push(cmds);
     }
     sim.finish();
+    sim
+}
+
+/// Steps a scenario to the end; returns the simulation and every command given.
+fn run(s: &Scenario) -> (Simulation, Vec<Vec<Option<Command>>>) {
+    let mut all = Vec::new();
+    let sim = fly(s, |_, _, cmds| all.push(cmds.to_vec()));
     (sim, all)
 }
 
@@ -619,25 +630,14 @@ type Recorded = (
 
 /// Steps a scenario like the in-process runner and records it ([`Recorded`]).
 fn run_recording(s: &Scenario) -> Recorded {
-    let mut sim = Simulation::new(s).expect("scenario");
-    let mut agents: Vec<Controller> = (0..sim.satellites())
-        .map(|k| Controller::from_scenario(s, k, sim.pixels.clone()))
-        .collect();
     let (mut all, mut drag, mut lifting) = (Vec::new(), Vec::new(), Vec::new());
-    while !sim.done() {
-        let est = sim.estimates();
-        let cmds: Vec<Option<Command>> = agents
-            .iter_mut()
-            .zip(&est)
-            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-            .collect();
+    let sim = fly(s, |sim, agents, cmds| {
         drag.push(sim.dv_drag.clone());
         lifting.push(agents.iter().map(|a| a.sailing.last.lifting).collect());
-        sim.step_with(&cmds);
-        all.push(cmds);
-    }
+        all.push(cmds.to_vec());
+    });
+    // The Δv after the last step (finish() does not change it).
     drag.push(sim.dv_drag.clone());
-    sim.finish();
     (sim, all, drag, lifting)
 }
 
@@ -731,19 +731,9 @@ fn arc_trims(arc_trim_down: &str) -> (usize, usize, usize) {
         max_lift.to_degrees()
     );
     let margin = s.control.sailing.margin_drag;
-    let mut sim = Simulation::new(&s).expect("scenario");
-    let mut agents: Vec<Controller> = (0..sim.satellites())
-        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
-        .collect();
     let (mut arcs, mut less_drag, mut less_lift) = (0, 0, 0);
-    while !sim.done() {
-        let est = sim.estimates();
-        let cmds: Vec<Option<Command>> = agents
-            .iter_mut()
-            .zip(&est)
-            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-            .collect();
-        for (a, cmd) in agents.iter().zip(&cmds) {
+    fly(&s, |_, agents, cmds| {
+        for (a, cmd) in agents.iter().zip(cmds) {
             let (Some(cmd), d) = (cmd, a.sailing.last) else {
                 continue;
             };
@@ -759,9 +749,7 @@ fn arc_trims(arc_trim_down: &str) -> (usize, usize, usize) {
                 less_lift += usize::from(lift < aero::g(d.law_theta, &c).abs() - 1e-12);
             }
         }
-        sim.step_with(&cmds);
-    }
-    sim.finish();
+    });
     (arcs, less_drag, less_lift)
 }
 
@@ -888,19 +876,9 @@ fn builder_steps(extra: &[&str]) -> Vec<(bool, f64, f64)> {
         epsilon: 0.1,
         eta: 0.1,
     };
-    let mut sim = Simulation::new(&s).expect("scenario");
-    let mut agents: Vec<Controller> = (0..sim.satellites())
-        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
-        .collect();
     let mut out = Vec::new();
-    while !sim.done() {
-        let est = sim.estimates();
-        let cmds: Vec<Option<Command>> = agents
-            .iter_mut()
-            .zip(&est)
-            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-            .collect();
-        for (a, cmd) in agents.iter().zip(&cmds) {
+    fly(&s, |_, agents, cmds| {
+        for (a, cmd) in agents.iter().zip(cmds) {
             let (Some(cmd), d) = (cmd, a.sailing.last) else {
                 continue;
             };
@@ -909,9 +887,7 @@ fn builder_steps(extra: &[&str]) -> Vec<(bool, f64, f64)> {
                 out.push((d.in_arc, flown, d.law_drag));
             }
         }
-        sim.step_with(&cmds);
-    }
-    sim.finish();
+    });
     out
 }
 
@@ -1047,24 +1023,16 @@ fn radial_damp_run(on: bool) -> (Vec<DampSat>, Vec<(f64, f64)>, f64) {
         ])
         .collect();
     let s = scenario(SIX, &sets);
-    let mut sim = Simulation::new(&s).expect("scenario");
-    let n = sim.satellites();
-    let w = sim.clock.omega0;
-    let mut agents: Vec<Controller> = (0..n)
-        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
-        .collect();
+    let (n, w) = {
+        let probe = Simulation::new(&s).expect("scenario");
+        (probe.satellites(), probe.clock.omega0)
+    };
     let orbit = (std::f64::consts::TAU / w / s.sim.step_s).round() as u64;
     let (mut first, mut last) = (vec![(0.0, 0.0); n], vec![(0.0, 0.0); n]);
     let mut lift0 = vec![0.0; n];
     let mut pushes = Vec::new();
-    while !sim.done() {
-        let est = sim.estimates();
-        let cmds: Vec<Option<Command>> = agents
-            .iter_mut()
-            .zip(&est)
-            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-            .collect();
-        for (k, (a, cmd)) in agents.iter().zip(&cmds).enumerate() {
+    let sim = fly(&s, |sim, agents, cmds| {
+        for (k, (a, cmd)) in agents.iter().zip(cmds).enumerate() {
             let (Some(cmd), d) = (cmd, a.sailing.last) else {
                 continue;
             };
@@ -1079,9 +1047,7 @@ fn radial_damp_run(on: bool) -> (Vec<DampSat>, Vec<(f64, f64)>, f64) {
                 pushes.push((cmd.force.z, d.error_v.z));
             }
         }
-        sim.step_with(&cmds);
-    }
-    sim.finish();
+    });
     let per_sat = (0..n)
         .map(|k| {
             let lift = sim.dv_lift[k] - lift0[k];
@@ -1187,19 +1153,9 @@ fn radial_tilt_run(on: bool) -> (Vec<TiltStep>, f64) {
         eta: 0.1,
     };
     let table = agent::arcs::ArcTable::new(&c);
-    let mut sim = Simulation::new(&s).expect("scenario");
-    let mut agents: Vec<Controller> = (0..sim.satellites())
-        .map(|k| Controller::from_scenario(&s, k, sim.pixels.clone()))
-        .collect();
     let mut out = Vec::new();
-    while !sim.done() {
-        let est = sim.estimates();
-        let cmds: Vec<Option<Command>> = agents
-            .iter_mut()
-            .zip(&est)
-            .map(|(a, e)| e.as_ref().map(|e| a.command(e)))
-            .collect();
-        for (a, cmd) in agents.iter().zip(&cmds) {
+    let sim = fly(&s, |sim, agents, cmds| {
+        for (a, cmd) in agents.iter().zip(cmds) {
             let (Some(cmd), d) = (cmd, a.sailing.last) else {
                 continue;
             };
@@ -1220,9 +1176,7 @@ fn radial_tilt_run(on: bool) -> (Vec<TiltStep>, f64) {
                 lat,
             ));
         }
-        sim.step_with(&cmds);
-    }
-    sim.finish();
+    });
     let drag = sim.dv_drag.iter().sum::<f64>();
     (out, drag)
 }
