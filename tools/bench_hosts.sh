@@ -18,9 +18,13 @@
 #
 #   cargo build --release -p launcher -p relay
 #   sudo tools/bench_hosts.sh [--out DIR] [--delays "0 1 10"] [--pairs K] [--n256]
-#                             [--duration-h H] [--zenoh-steps K]
+#                             [--duration-h H] [--zenoh-steps K] [--trace]
 #   sudo tools/bench_hosts.sh --hold D    # set up, print the two commands to time
 #                                         # against each other, wait for Ctrl-C
+#
+# --trace: the bridge and the daemon stamp every sample on its way
+# (SKYWRITER_RELAY_TRACE, relay/src/trace.rs) and a table of where each step's time
+# goes is printed per split run (DIR/NAME.trace.txt).
 #
 # Writes DIR/results.json (one object per run or baseline) and prints a table.
 # Everything it makes (namespaces, veth, daemon, proxies, the daemon's tmpfs) is
@@ -39,6 +43,7 @@ N256=0
 HOLD=""
 DURATION=""
 ZSTEPS=2000
+TRACE=0
 while [ $# -gt 0 ]; do
   case $1 in
     --out) OUT=$2; shift 2 ;;
@@ -48,6 +53,7 @@ while [ $# -gt 0 ]; do
     --hold) HOLD=$2; shift 2 ;;
     --duration-h) DURATION=$2; shift 2 ;;
     --zenoh-steps) ZSTEPS=$2; shift 2 ;;
+    --trace) TRACE=1; shift ;;
     *) sed -n '2,/^set -e/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 2 ;;
   esac
 done
@@ -111,9 +117,10 @@ stop() {
   wait "$1" 2>/dev/null || true
 }
 
-# daemon LOG: a daemon in B (private /dev/shm, /tmp); sets DPID.
+# daemon LOG: a daemon in B (private /dev/shm, /tmp); sets DPID. With TRACE_TO set,
+# it stamps its path (relay/src/trace.rs).
 daemon() {
-  ip netns exec "$NB" unshare --mount sh -c \
+  SKYWRITER_RELAY_TRACE=${TRACE_TO:-} ip netns exec "$NB" unshare --mount sh -c \
     "mount -t tmpfs skyw-shm /dev/shm && mount -t tmpfs skyw-tmp /tmp && exec $RELAY daemon --listen tcp/$IPB:7447" \
     2> "$1" &
   DPID=$!
@@ -162,7 +169,7 @@ h = s.get("hosts")
 if h:
     l = h["links"][0]
     r["link"] = {k: l[k] for k in ("estimates_bytes_per_step", "commands_in_bytes_per_step",
-                                   "heartbeats_out_bytes_per_step", "estimates_samples",
+                                   "commands_in_commands", "commands_in_samples", "estimates_samples",
                                    "dropped")}
     r["bridge"] = h.get("bridge")
 if dlog:
@@ -186,16 +193,77 @@ run_split() {
   local name=$1 delay=$2 first=$3 last=$4
   shift 4
   local d=$OUT/$name
-  rm -rf "$d" "$d.time"
+  rm -rf "$d" "$d.time" "$OUT/trace-$name".*
+  TRACE_TO=""
+  [ "$TRACE" = 1 ] && TRACE_TO=$OUT/trace-$name
   daemon "$OUT/$name.daemon.log"
   proxy "$OUT/$name.proxy.log" "$delay" 7448 7447
   hosts "$OUT/$name.hosts.toml" "$first" "$last"
-  ip netns exec "$NA" /usr/bin/time -v -o "$d.time" "$SKY" run "$SCEN" -q --out "$d" \
-    --hosts "$OUT/$name.hosts.toml" "$@" 2> "$OUT/$name.err" \
+  SKYWRITER_RELAY_TRACE=$TRACE_TO ip netns exec "$NA" /usr/bin/time -v -o "$d.time" \
+    "$SKY" run "$SCEN" -q --out "$d" --hosts "$OUT/$name.hosts.toml" "$@" 2> "$OUT/$name.err" \
     || { echo "$name failed:" >&2; tail -20 "$OUT/$name.err" >&2; return 1; }
   stop "$DPID"
   stop "$PPID_"
   collect "$name" split "$delay" "$d" "$OUT/$name.daemon.log" "$OUT/$name.proxy.log"
+  [ -z "$TRACE_TO" ] || trace_table "$TRACE_TO" | tee "$OUT/$name.trace.txt"
+}
+
+# trace_table PREFIX: per step, where the time goes between the world's send of the
+# estimates and the bridge's publishing of the host's last command (one host, "b").
+trace_table() {
+  python3 - "$1" <<'EOF'
+import csv, sys
+from collections import defaultdict
+pre = sys.argv[1]
+rd = lambda n: [{k: int(v) for k, v in r.items()} for r in csv.DictReader(open(f"{pre}.{n}.csv"))]
+be = {r["step"]: r for r in rd("bridge-est")}
+de = {r["step"]: r for r in rd("b-est")}
+dc, bc = defaultdict(dict), defaultdict(list)
+for r in rd("b-cmd"):
+    dc[r["step"]][r["sat"]] = r
+for r in rd("bridge-cmd-b"):
+    bc[r["step"]].append(r)
+steps = sorted(s for s in be if s in de and s in dc and s in bc and s + 1 in be)
+marks = defaultdict(list)
+for s in steps:
+    b, d, t0 = be[s], de[s], be[s]["t_world_send"]
+    # The step's last command: the one the bridge published last.
+    lb = max(bc[s], key=lambda r: r["t_published"])
+    ld = dc[s].get(lb["sat"])
+    if ld is None:
+        continue
+    m = [
+        ("world send -> bridge woken", b["t_wake"]),
+        ("bridge: sample read", b["t_recv"]),
+        ("bridge: rows encoded", b["t_encoded"]),
+        ("bridge: put returned", b["t_put"]),
+        ("daemon: Zenoh callback", d["t_cb"]),
+        ("daemon: its loop has it", d["t_loop"]),
+        ("daemon: rows decoded", d["t_decoded"]),
+        ("daemon: republished, agents woken", d["t_published"]),
+        ("first remote agent has it", min(r["t_agent_recv"] for r in dc[s].values())),
+        ("last remote agent has it", max(r["t_agent_recv"] for r in dc[s].values())),
+        ("last command: agent sent", ld["t_agent_send"]),
+        ("last command: daemon woken", ld["t_wake"]),
+        ("last command: daemon read", ld["t_recv"]),
+        ("last command: daemon put returned", ld["t_put"]),
+        ("last command: bridge callback", lb["t_cb"]),
+        ("last command: bridge thread", lb["t_thread"]),
+        ("last command: in the world's service", lb["t_published"]),
+        ("next step sent (the world)", be[s + 1]["t_world_send"]),
+    ]
+    prev = t0
+    for name, t in m:
+        marks[name].append(((t - t0) / 1e3, (t - prev) / 1e3))
+        prev = t
+def pct(v, q):
+    v = sorted(v)
+    return v[min(len(v) - 1, int(q * len(v)))]
+print(f"{len(steps)} steps; µs since the world's send p50 / p99, and since the line above p50 / p99")
+for name, v in marks.items():
+    a, b = [x[0] for x in v], [x[1] for x in v]
+    print(f"  {name:<40}{pct(a,.5):>8.0f} /{pct(a,.99):>7.0f}   +{pct(b,.5):>7.0f} /{pct(b,.99):>7.0f}")
+EOF
 }
 
 # run_local NAME SETS...: the all-local processes run, also in namespace A.

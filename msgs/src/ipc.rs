@@ -712,18 +712,6 @@ pub fn commands_subscriber(s: &CommandsService) -> Result<CommandsSubscriber, St
         .map_err(|e| format!("commands subscriber: {e:?}"))
 }
 
-/// A named subscriber to the agents' commands besides the world's (a relay's bridge
-/// forwarding them to other hosts). Two samples per publisher are kept (the newest
-/// overwrite the oldest): only the latest step of each matters.
-pub fn heartbeat_subscriber(s: &CommandsService, port: &str) -> Result<CommandsSubscriber, String> {
-    let pn = port_name(port)?;
-    s.subscriber_builder()
-        .buffer_size(2)
-        .name(&pn)
-        .create()
-        .map_err(|e| format!("commands (heartbeat) subscriber: {e:?}"))
-}
-
 /// Opens (or creates) `R/truth` (pub/sub) for observers.
 pub fn truth_service(node: &Node<Ipc>, run: &RunId, n: usize) -> Result<TruthService, String> {
     let name = run.service("truth")?;
@@ -789,16 +777,6 @@ pub fn pins_publisher(s: &PinsService, n: usize) -> Result<PinsPublisher, String
         .max_loaned_samples(1)
         .create()
         .map_err(|e| format!("pins publisher: {e:?}"))
-}
-
-/// A pins subscriber (a relay's bridge).
-pub fn pins_subscriber(s: &PinsService, port: &str) -> Result<PinsSubscriber, String> {
-    let pn = port_name(port)?;
-    s.subscriber_builder()
-        .buffer_size(1)
-        .name(&pn)
-        .create()
-        .map_err(|e| format!("pins subscriber: {e:?}"))
 }
 
 /// One publisher of a pub/sub service: its port name, its id and its node's process.

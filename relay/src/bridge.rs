@@ -7,9 +7,9 @@
 //! agents changes (docs/ipc.md, "Who may write").
 //!
 //! Per step it sends each host only its agents' rows of the estimates sample
-//! (`wire::encode_rows`), publishes the commands that come back, and (when the agents
-//! hear each other's heartbeats, `control.peer_timeout_s` > 0) sends the local
-//! agents' commands to every host and each host's to the others.
+//! (`wire::encode_rows`) as soon as the world's wake-up word says the sample is there,
+//! and publishes the commands that come back (`wire::decode_commands`: as many as the
+//! host's daemon had at once).
 //!
 //! The publisher `agent-k` exists only while remote agent k runs: it goes when the
 //! agent is killed (a fault) or its host is lost, so that the world's dead-node check
@@ -25,11 +25,13 @@
 //! `end`.
 
 use crate::daemon::{publisher, StartRequest};
-use crate::events::{Teller, Waiter, Woke};
+use crate::events::Teller;
 use crate::procs;
+use crate::trace::Trace;
 use crate::wire::{self, Dropped, Foreign, Key};
 use msgs::hosts::Placement;
 use msgs::ipc::{self, kind, RunId, PROTOCOL_VERSION};
+use msgs::wake::Wake;
 use serde_json::{json, Value};
 use std::io::BufRead;
 use std::path::Path;
@@ -49,11 +51,10 @@ struct Link {
     /// Estimates bytes and samples sent to it.
     bytes: AtomicU64,
     samples: AtomicU64,
-    /// Commands (payload bytes, samples) that came from it, and the other
-    /// satellites' commands sent to it as heartbeats.
+    /// Commands that came from it (payload bytes, Zenoh samples, commands).
     cmd_in_bytes: AtomicU64,
     cmd_in_samples: AtomicU64,
-    heartbeat_bytes: AtomicU64,
+    cmd_in_commands: AtomicU64,
     /// Samples on its link that were not this run's, by reason.
     dropped: Mutex<Dropped>,
     /// Times its part was lost.
@@ -62,8 +63,9 @@ struct Link {
 
 /// What a host's commands relay ([`host_in`]) is woken by.
 enum In {
-    /// A Zenoh sample on the host's link: its key and payload.
-    Sample(String, Vec<u8>),
+    /// A Zenoh sample on the host's link: its key, payload and arrival (ns, for the
+    /// trace).
+    Sample(String, Vec<u8>, u64),
     /// Make (true) or drop (false) the publisher `agent-k` of remote satellite k; the
     /// answer once done.
     Ports(usize, bool, Option<mpsc::Sender<Result<(), String>>>),
@@ -160,7 +162,6 @@ pub fn run(
     let n = s.satellites().map_err(|e| e.to_string())?;
     let scen_text = std::fs::read_to_string(scenario).map_err(|e| e.to_string())?;
     let place: Placement = msgs::hosts::read(hosts, n)?;
-    let heartbeats = s.control.peer_timeout_s > 0.0;
     let mut links = Vec::new();
     for h in &place.hosts {
         let sess = crate::zconf::connect(&h.connect, place.zenoh_config.as_deref())
@@ -175,7 +176,7 @@ pub fn run(
             samples: AtomicU64::new(0),
             cmd_in_bytes: AtomicU64::new(0),
             cmd_in_samples: AtomicU64::new(0),
-            heartbeat_bytes: AtomicU64::new(0),
+            cmd_in_commands: AtomicU64::new(0),
             dropped: Mutex::new(Dropped::default()),
             lost: AtomicU64::new(0),
         }));
@@ -275,7 +276,7 @@ pub fn run(
         let (run, links, stop, tx) = (run.clone(), links.clone(), stop.clone(), ready_tx.clone());
         let me = in_tx[hi].clone();
         threads.push(std::thread::spawn(move || {
-            if let Err(e) = host_in(&run, n, hi, &links, heartbeats, &stop, &tx, me, rx) {
+            if let Err(e) = host_in(&run, n, hi, &links, &stop, &tx, me, rx) {
                 let _ = tx.send(Err(e.clone()));
                 eprintln!("skywriter-relay: {}: {e}", links[hi].name);
             }
@@ -297,17 +298,6 @@ pub fn run(
         }));
     }
     let mut want = links.len() + 1;
-    if heartbeats {
-        let (run, links, stop, tx) = (run.clone(), links.clone(), stop.clone(), ready_tx.clone());
-        let local: Vec<bool> = (0..n).map(|k| !place.remote(k)).collect();
-        threads.push(std::thread::spawn(move || {
-            if let Err(e) = local_commands_out(&run, n, world_pid, &local, &links, &stop, &tx) {
-                let _ = tx.send(Err(e.clone()));
-                eprintln!("skywriter-relay: heartbeats: {e}");
-            }
-        }));
-        want += 1;
-    }
     drop(ready_tx);
     while want > 0 {
         match ready_rx.recv() {
@@ -421,7 +411,6 @@ pub fn run(
                 }
             };
             let cmd_in = l.cmd_in_bytes.load(Ordering::SeqCst);
-            let hb = l.heartbeat_bytes.load(Ordering::SeqCst);
             json!({
                 "host": l.name,
                 "satellites": [l.first, l.last],
@@ -429,10 +418,9 @@ pub fn run(
                 "estimates_bytes": bytes,
                 "estimates_bytes_per_step": per_step(bytes),
                 "commands_in_samples": l.cmd_in_samples.load(Ordering::SeqCst),
+                "commands_in_commands": l.cmd_in_commands.load(Ordering::SeqCst),
                 "commands_in_bytes": cmd_in,
                 "commands_in_bytes_per_step": per_step(cmd_in),
-                "heartbeats_out_bytes": hb,
-                "heartbeats_out_bytes_per_step": per_step(hb),
                 "lost": l.lost.load(Ordering::SeqCst),
                 "dropped": l.dropped.lock().map(|d| d.json()).unwrap_or(Value::Null),
             })
@@ -506,15 +494,13 @@ fn count(l: &Link, f: Foreign, key: &str) {
 }
 
 /// Host `hi`'s commands: Zenoh → the world's commands service, through publishers
-/// named `agent-k` (one while agent k runs: [`In::Ports`]); and on to the other hosts
-/// (heartbeats).
+/// named `agent-k` (one while agent k runs: [`In::Ports`]).
 #[allow(clippy::too_many_arguments)]
 fn host_in(
     run: &RunId,
     n: usize,
     hi: usize,
     links: &[Arc<Link>],
-    heartbeats: bool,
     stop: &AtomicBool,
     ready: &mpsc::Sender<Result<(), String>>,
     tx: mpsc::Sender<In>,
@@ -534,18 +520,6 @@ fn host_in(
         .map(|p| ipc::commands_publisher(&cmd, p).map(Some))
         .collect::<Result<Vec<_>, _>>()?;
     let tell = Teller::many(&node, run, "commands", n, &names)?;
-    // The other hosts' publishers for this host's commands (heartbeats).
-    let mut fwd: Vec<(usize, Vec<zenoh::pubsub::Publisher<'static>>)> = Vec::new();
-    if heartbeats {
-        for (j, o) in links.iter().enumerate() {
-            if j != hi {
-                let v = (l.first..=l.last)
-                    .map(|k| publisher(&o.sess, wire::cmd_key(run.as_str(), k)))
-                    .collect::<Result<Vec<_>, _>>()?;
-                fwd.push((j, v));
-            }
-        }
-    }
     let _sub = l
         .sess
         .declare_subscriber(wire::ALL_DATA)
@@ -553,14 +527,19 @@ fn host_in(
             let _ = tx.send(In::Sample(
                 s.key_expr().as_str().to_string(),
                 s.payload().to_bytes().into_owned(),
+                ipc::monotonic_ns(),
             ));
         })
         .wait()
         .map_err(|e| format!("subscribing: {e}"))?;
+    let mut tr = Trace::new(
+        &format!("bridge-cmd-{}", l.name),
+        "step,sat,t_world_send,t_agent_recv,t_agent_send,t_cb,t_thread,t_published",
+    );
     let _ = ready.send(Ok(()));
     while !stop.load(Ordering::SeqCst) {
-        let (key, b) = match rx.recv_timeout(Duration::from_millis(200)) {
-            Ok(In::Sample(key, b)) => (key, b),
+        let (key, b, t_cb) = match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok(In::Sample(key, b, t)) => (key, b, t),
             Ok(In::Ports(k, up, reply)) => {
                 let r = match k.checked_sub(l.first).filter(|i| *i < pubs.len()) {
                     Some(i) if up && pubs[i].is_none() => {
@@ -582,35 +561,37 @@ fn host_in(
             Err(mpsc::RecvTimeoutError::Timeout) => continue,
             Err(_) => break,
         };
-        match wire::parse_key(&key, run.as_str(), n) {
-            Ok(Key::Cmd(k)) if (l.first..=l.last).contains(&k) => {
-                match wire::decode_command(&b, k) {
-                    // A command of an agent that is gone for the world (killed, its
-                    // host lost): a straggler, not sent on.
-                    Ok(_) if pubs[k - l.first].is_none() => {}
-                    Ok(c) => {
-                        l.cmd_in_bytes.fetch_add(b.len() as u64, Ordering::Relaxed);
-                        l.cmd_in_samples.fetch_add(1, Ordering::Relaxed);
-                        if let Some(p) = &pubs[k - l.first] {
-                            let _ = p.send_copy(c);
-                        }
+        match wire::parse_key(&key, run.as_str()) {
+            Ok(Key::Cmds(h)) if h == l.name => match wire::decode_commands(&b, l.first, l.last) {
+                Ok(cs) => {
+                    let t_thread = ipc::monotonic_ns();
+                    l.cmd_in_bytes.fetch_add(b.len() as u64, Ordering::Relaxed);
+                    l.cmd_in_samples.fetch_add(1, Ordering::Relaxed);
+                    l.cmd_in_commands
+                        .fetch_add(cs.len() as u64, Ordering::Relaxed);
+                    for c in cs {
+                        let k = c.sat as usize;
+                        // A command of an agent that is gone for the world (killed,
+                        // its host lost): a straggler, not sent on.
+                        let Some(p) = &pubs[k - l.first] else { continue };
+                        let _ = p.send_copy(c);
                         tell.data()?;
-                        for (j, v) in &fwd {
-                            if links[*j].alive.load(Ordering::SeqCst) {
-                                let _ = v[k - l.first].put(b.clone()).wait();
-                                links[*j]
-                                    .heartbeat_bytes
-                                    .fetch_add(b.len() as u64, Ordering::Relaxed);
-                            }
+                        if tr.on() {
+                            tr.row(&[
+                                c.step,
+                                k as u64,
+                                c.t_world_send_ns,
+                                c.t_agent_recv_ns,
+                                c.t_agent_send_ns,
+                                t_cb,
+                                t_thread,
+                                ipc::monotonic_ns(),
+                            ]);
                         }
                     }
-                    Err(f) => count(l, f, &key),
                 }
-            }
-            // Zenoh also delivers this session's own puts (the estimates rows for the
-            // host, the local agents' heartbeats): not foreign, not counted.
-            Ok(Key::Est(h)) if h == l.name => {}
-            Ok(Key::Cmd(k)) if !links.iter().any(|o| (o.first..=o.last).contains(&k)) => {}
+                Err(f) => count(l, f, &key),
+            },
             Ok(_) => count(l, Foreign::Key, &key),
             Err(f) => count(l, f, &key),
         }
@@ -643,22 +624,26 @@ fn estimates_out(
         .iter()
         .map(|p| ipc::estimates_subscriber(&est, p))
         .collect::<Result<Vec<_>, _>>()?;
-    let waiter = Waiter::many(&node, run, "estimates", n, &names)?;
+    let wake = Wake::open(run)?;
     let pubs = links
         .iter()
         .map(|l| publisher(&l.sess, wire::est_key(run.as_str(), &l.name)))
         .collect::<Result<Vec<_>, _>>()?;
+    let mut tr = Trace::new(
+        "bridge-est",
+        "step,host,t_world_send,t_wake,t_recv,t_encoded,t_put,bytes",
+    );
     let _ = ready.send(Ok(()));
     let mut world: Option<u128> = None;
     let mut buf = Vec::new();
+    let mut seen = wake.step_seq();
     while !stop.load(Ordering::SeqCst) {
-        if waiter.wait(Duration::from_millis(100))? == Woke::Signal {
-            continue;
-        }
-        // Every subscriber holds the same sample: read the first, empty the others.
-        for s in &subs[1..] {
-            while s.receive().ok().flatten().is_some() {}
-        }
+        // Woken with the world's own agents (one FUTEX_WAKE after the send): the word
+        // is read before the drain, so a sample sent meanwhile ends the next wait at
+        // once. (A timeout or a signal: drain anyway, it costs a look.)
+        let _ = wake.wait_step(seen, Duration::from_millis(100));
+        seen = wake.step_seq();
+        let t_wake = ipc::monotonic_ns();
         while let Some(smp) = subs[0].receive().map_err(|e| format!("estimates: {e:?}"))? {
             if world.is_none() {
                 world = match world_pid {
@@ -673,15 +658,17 @@ fn estimates_out(
             {
                 continue;
             }
+            let t_recv = ipc::monotonic_ns();
             let entries = smp.payload();
             let mut all_end = true;
-            for (l, p) in links.iter().zip(&pubs) {
+            for (hi, (l, p)) in links.iter().zip(&pubs).enumerate() {
                 if !l.alive.load(Ordering::SeqCst) {
                     continue;
                 }
                 if wire::encode_rows(&h, entries, l.first, l.last, &mut buf).is_none() {
                     continue;
                 }
+                let t_encoded = ipc::monotonic_ns();
                 all_end &= (l.first..=l.last).all(|k| {
                     ipc::sample_row(entries, n, k).is_some_and(|r| r[0].kind == kind::END)
                 });
@@ -690,86 +677,26 @@ fn estimates_out(
                     .map_err(|e| format!("{}: sending estimates: {e}", l.name))?;
                 l.bytes.fetch_add(buf.len() as u64, Ordering::Relaxed);
                 l.samples.fetch_add(1, Ordering::Relaxed);
+                tr.row(&[
+                    h.step,
+                    hi as u64,
+                    h.t_send_ns,
+                    t_wake,
+                    t_recv,
+                    t_encoded,
+                    ipc::monotonic_ns(),
+                    buf.len() as u64,
+                ]);
             }
             if all_end {
                 // The hosts' parts end now: their tokens going is not a loss.
                 ended.store(true, Ordering::SeqCst);
             }
         }
-    }
-    Ok(())
-}
-
-/// The local agents' commands (from the publishers the world pinned) → every host, as
-/// heartbeats for the remote agents.
-fn local_commands_out(
-    run: &RunId,
-    n: usize,
-    world_pid: Option<u32>,
-    local: &[bool],
-    links: &[Arc<Link>],
-    stop: &AtomicBool,
-    ready: &mpsc::Sender<Result<(), String>>,
-) -> Result<(), String> {
-    let cfg = ipc::config(run, n)?;
-    let node = ipc::node_with(
-        "relay-heartbeats",
-        &cfg,
-        iceoryx2::prelude::SignalHandlingMode::Disabled,
-    )?;
-    let cmd = ipc::commands_service(&node, run, n)?;
-    let sub = ipc::heartbeat_subscriber(&cmd, "relay")?;
-    let ps = ipc::pins_service(&node, run, n)?;
-    let psub = ipc::pins_subscriber(&ps, "relay")?;
-    let waiter = Waiter::new(&node, run, "commands", n, "relay")?;
-    let mut pubs: Vec<Vec<Option<zenoh::pubsub::Publisher<'static>>>> = Vec::new();
-    for l in links {
-        let mut v = Vec::new();
-        for (k, &loc) in local.iter().enumerate() {
-            v.push(if loc {
-                Some(publisher(&l.sess, wire::cmd_key(run.as_str(), k))?)
-            } else {
-                None
-            });
-        }
-        pubs.push(v);
-    }
-    let _ = ready.send(Ok(()));
-    let mut pins: Vec<u128> = vec![0; n];
-    let mut world: Option<u128> = None;
-    while !stop.load(Ordering::SeqCst) {
-        if waiter.wait(Duration::from_millis(100))? == Woke::Signal {
-            continue;
-        }
-        while let Some(p) = psub.receive().map_err(|e| format!("pins: {e:?}"))? {
-            if world.is_none() {
-                world = match world_pid {
-                    Some(pid) => ipc::publisher_of(&ps, pid),
-                    None => ipc::publishers(&ps).first().map(|p| p.id),
-                };
-            }
-            if world == Some(p.header().publisher_id().value()) && p.payload().len() == n {
-                for (k, pin) in p.payload().iter().enumerate() {
-                    pins[k] = if pin.sat as usize == k { pin.id() } else { 0 };
-                }
-            }
-        }
-        while let Some(smp) = sub.receive().map_err(|e| format!("commands: {e:?}"))? {
-            let k = smp.payload().sat as usize;
-            let id = smp.header().publisher_id().value();
-            if k >= n || !local[k] || pins[k] != id || id == 0 {
-                continue;
-            }
-            let b = wire::encode_command(smp.payload());
-            for (l, v) in links.iter().zip(&pubs) {
-                if l.alive.load(Ordering::SeqCst) {
-                    if let Some(p) = &v[k] {
-                        let _ = p.put(b.to_vec()).wait();
-                        l.heartbeat_bytes
-                            .fetch_add(b.len() as u64, Ordering::Relaxed);
-                    }
-                }
-            }
+        // Every subscriber holds the same sample: the first was read, empty the
+        // others (after the sending: not on the way of the step).
+        for s in &subs[1..] {
+            while s.receive().ok().flatten().is_some() {}
         }
     }
     Ok(())

@@ -2,15 +2,16 @@
 //! it (a Zenoh query on `skywctl/start`), it starts that run's satellites' agents
 //! under an iceoryx2 run id of its own (`skyw-<daemon pid>-…`: its files never meet
 //! the launcher's, also on one machine), stands in for the world there (publishes the
-//! estimates rows it receives, the pin table, the other satellites' commands as
-//! heartbeats) and sends its agents' commands back. A run's part ends when its last
+//! estimates rows it receives) and sends its agents' commands back, all those it finds
+//! at once in one message. A run's part ends when its last
 //! estimates say END, when the launcher's end of the link goes (its liveliness token),
 //! or on SIGTERM; then its agents are ended and every file of it removed.
 
 use crate::events::{Teller, Waiter, Woke};
 use crate::procs;
+use crate::trace::Trace;
 use crate::wire::{self, Dropped, Foreign, Key};
-use msgs::ipc::{self, kind, Pin, RelState, RunId, StepHeader, PROTOCOL_VERSION};
+use msgs::ipc::{self, kind, RelState, RunId, StepHeader, PROTOCOL_VERSION};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -149,7 +150,8 @@ pub fn probe(connect: &str, zenoh_config: Option<&Path>) -> Result<String, Strin
 
 /// What the part's main loop is woken by.
 enum Msg {
-    Sample(String, Vec<u8>),
+    /// Its key, payload and arrival (ns, for the trace).
+    Sample(String, Vec<u8>, u64),
     Fault(Box<zenoh::query::Query>),
     BridgeGone,
     BridgeSeen,
@@ -170,9 +172,8 @@ struct Part {
     agents: Vec<Option<Child>>,
     /// Killed on purpose.
     killed: Vec<bool>,
-    /// The pin table of this host's `R/pins` and, shared with the commands relay,
-    /// the publisher id of each of this host's agents (index k − first).
-    table: Vec<Pin>,
+    /// Shared with the commands relay: the publisher id of each of this host's agents
+    /// (index k − first), the only one whose commands are sent on.
     pins: Arc<Mutex<Vec<u128>>>,
     /// The session (each agent's stderr lines go to the launcher's side on it).
     sess: Session,
@@ -288,7 +289,6 @@ fn part(
             n.saturating_sub(1)
         ));
     }
-    let heartbeats = s.control.peer_timeout_s > 0.0;
     let m = req.last + 1 - req.first;
     let mut p = Part {
         run: req.run.clone(),
@@ -301,7 +301,6 @@ fn part(
         agent_exe: procs::find_exe("skywriter-agent")?,
         agents: Vec::new(),
         killed: vec![false; m],
-        table: Vec::new(),
         pins: Arc::new(Mutex::new(vec![0; m])),
         sess: sess.clone(),
     };
@@ -319,23 +318,6 @@ fn part(
     let (est_ev, cmd_ev) = crate::events::services(&node, &local, n)?;
     let est_pub = ipc::estimates_publisher(&est, ipc::max_sample_len(n, s.links.max_peers(n)))?;
     let est_tell = Teller::new(&node, &local, "estimates", n, "world")?;
-    let pins = if heartbeats {
-        let ps = ipc::pins_service(&node, &local, n)?;
-        let pp = ipc::pins_publisher(&ps, n)?;
-        Some((ps, pp))
-    } else {
-        None
-    };
-    // The other satellites' commands, as heartbeats of them.
-    let mut others: Vec<Option<ipc::CommandsPublisher>> = (0..n).map(|_| None).collect();
-    if heartbeats {
-        for (k, o) in others.iter_mut().enumerate() {
-            if !(p.first..=p.last).contains(&k) {
-                *o = Some(ipc::commands_publisher(&cmd, &ipc::agent_name(k))?);
-            }
-        }
-    }
-
     for k in p.first..=p.last {
         let c = p.start_agent(k)?;
         p.agents.push(Some(c));
@@ -386,20 +368,7 @@ fn part(
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    *p.pins.lock().map_err(|_| "pins lock")? = my_pins.clone();
-    p.table = (0..n)
-        .map(|k| {
-            if (p.first..=p.last).contains(&k) {
-                Pin::new(k, expected[k].unwrap_or(0), my_pins[k - p.first])
-            } else {
-                let id = others[k].as_ref().map(|x| x.id().value()).unwrap_or(0);
-                Pin::new(k, std::process::id(), id)
-            }
-        })
-        .collect();
-    if let Some((_, pp)) = &pins {
-        publish_pins(pp, &p.table, n)?;
-    }
+    *p.pins.lock().map_err(|_| "pins lock")? = my_pins;
 
     // Zenoh: samples of the run (and any other, counted), hand faults, the bridge's
     // liveliness; all into one channel.
@@ -411,6 +380,7 @@ fn part(
             let _ = t1.send(Msg::Sample(
                 s.key_expr().as_str().to_string(),
                 s.payload().to_bytes().into_owned(),
+                ipc::monotonic_ns(),
             ));
         })
         .wait()
@@ -449,11 +419,15 @@ fn part(
         let stop = stop.clone();
         let (run, local, first) = (p.run.clone(), local.clone(), p.first);
         let pins = p.pins.clone();
-        let pubs: Vec<zenoh::pubsub::Publisher<'static>> = (p.first..=p.last)
-            .map(|k| publisher(sess, wire::cmd_key(&run, k)))
-            .collect::<Result<_, _>>()?;
+        let publ = publisher(sess, wire::cmds_key(&run, &p.host))?;
         let (rtx, rrx) = mpsc::channel();
-        let h = std::thread::spawn(move || commands_out(&local, n, first, pins, pubs, stop, rtx));
+        let tr = Trace::new(
+            &format!("{}-cmd", p.host),
+            "step,sat,t_world_send,t_agent_recv,t_agent_send,t_wake,t_recv,t_put",
+        );
+        let h = std::thread::spawn(move || {
+            commands_out(&local, n, first, pins, publ, stop, rtx, tr)
+        });
         // Its subscriber must exist before the first estimates reach the agents: a
         // command sent before it would be lost (iceoryx2 keeps no history of it).
         rrx.recv_timeout(Duration::from_secs(30))
@@ -481,6 +455,10 @@ fn part(
     let mut t_gone: Option<Instant> = None;
     let t_loop = Instant::now();
     let mut relayed = 0u64;
+    let mut tr = Trace::new(
+        &format!("{}-est", p.host),
+        "step,t_world_send,t_cb,t_loop,t_decoded,t_published",
+    );
     let why = loop {
         if procs::stopping() {
             break "SIGTERM".to_string();
@@ -490,29 +468,32 @@ fn part(
             Err(mpsc::RecvTimeoutError::Timeout) => None,
             Err(_) => break "internal: channel closed".into(),
         };
+        let t_got = ipc::monotonic_ns();
         match msg {
-            Some(Msg::Sample(key, b)) => match wire::parse_key(&key, &p.run, n) {
+            Some(Msg::Sample(key, b, t_cb)) => match wire::parse_key(&key, &p.run) {
                 Ok(Key::Est(h)) if h == p.host => match wire::decode_rows(&b, n, p.first, p.last) {
                     Ok((hd, rows)) => {
+                        let t_decoded = ipc::monotonic_ns();
                         let end = (p.first..=p.last).all(|k| {
                             ipc::sample_row(&rows, n, k).is_some_and(|r| r[0].kind == kind::END)
                         });
                         publish_estimates(&est_pub, &hd, &rows)?;
                         est_tell.data()?;
                         relayed += 1;
+                        tr.row(&[
+                            hd.step,
+                            hd.t_send_ns,
+                            t_cb,
+                            t_got,
+                            t_decoded,
+                            ipc::monotonic_ns(),
+                        ]);
                         ended |= end;
                     }
                     Err(f) => count(&mut dropped, f, &key),
                 },
-                Ok(Key::Est(_)) => count(&mut dropped, Foreign::Key, &key),
-                Ok(Key::Cmd(k)) if (p.first..=p.last).contains(&k) => {}
-                Ok(Key::Cmd(k)) => match (wire::decode_command(&b, k), &others[k]) {
-                    (Ok(c), Some(pb)) => {
-                        let _ = pb.send_copy(c);
-                    }
-                    (Ok(_), None) => {}
-                    (Err(f), _) => count(&mut dropped, f, &key),
-                },
+                // Another host's rows, or commands (which only the bridge takes).
+                Ok(Key::Est(_) | Key::Cmds(_)) => count(&mut dropped, Foreign::Key, &key),
                 Err(f) => count(&mut dropped, f, &key),
             },
             Some(Msg::Fault(q)) => {
@@ -521,11 +502,6 @@ fn part(
                     .map(|b| String::from_utf8_lossy(&b.to_bytes()).to_string())
                     .unwrap_or_default();
                 let a = fault(&mut p, &line, &est, &est_ev, &cmd, &cmd_ev);
-                if a.starts_with("ok ") {
-                    if let Some((_, pp)) = &pins {
-                        publish_pins(pp, &p.table, n)?;
-                    }
-                }
                 eprintln!("skywriter host: run {} ({}): {line}: {a}", p.run, p.host);
                 let _ = q.reply(q.key_expr().clone(), a).wait();
             }
@@ -612,13 +588,15 @@ fn count(d: &mut Dropped, f: Foreign, key: &str) {
 }
 
 /// A Zenoh publisher for the step's traffic: reliable (blocks rather than drops),
-/// express (sent at once, not batched).
+/// express (sent at once, not batched), to the other end only (the session's own
+/// `skyw/**` subscriber does not get a copy of every put to throw away).
 pub fn publisher(sess: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, String> {
     use zenoh::qos::{CongestionControl, Priority};
     sess.declare_publisher(key.clone())
         .congestion_control(CongestionControl::Block)
         .priority(Priority::RealTime)
         .express(true)
+        .allowed_destination(zenoh::sample::Locality::Remote)
         .wait()
         .map_err(|e| format!("publisher {key}: {e}"))
 }
@@ -638,31 +616,20 @@ fn publish_estimates(
     Ok(())
 }
 
-fn publish_pins(p: &ipc::PinsPublisher, table: &[Pin], n: usize) -> Result<(), String> {
-    let smp = p
-        .loan_slice_uninit(n)
-        .map_err(|e| format!("cannot loan a pins sample: {e:?}"))?;
-    let mut smp = smp.write_from_fn(|k| table[k]);
-    *smp.user_header_mut() = StepHeader {
-        step: 0,
-        t: 0.0,
-        t_send_ns: ipc::monotonic_ns(),
-        n: n as u32,
-        version: PROTOCOL_VERSION,
-    };
-    smp.send().map_err(|e| format!("sending the pins: {e:?}"))?;
-    Ok(())
-}
-
-/// The host's agents' commands (from their pinned publishers only) to Zenoh.
+/// The host's agents' commands (from their pinned publishers only) to Zenoh: woken by
+/// an agent's notification, it sends every command there is by then in one message
+/// (`wire::encode_commands`), so that the agents that answered while it was sending
+/// go together next time: one Zenoh put per wake-up, not per agent.
+#[allow(clippy::too_many_arguments)]
 fn commands_out(
     local: &RunId,
     n: usize,
     first: usize,
     pins: Arc<Mutex<Vec<u128>>>,
-    pubs: Vec<zenoh::pubsub::Publisher<'static>>,
+    publ: zenoh::pubsub::Publisher<'static>,
     stop: Arc<AtomicBool>,
     ready: mpsc::Sender<Result<(), String>>,
+    mut tr: Trace,
 ) {
     let r = (|| -> Result<(), String> {
         let cfg = ipc::config(local, n)?;
@@ -676,10 +643,14 @@ fn commands_out(
         let sub = ipc::commands_subscriber(&cmd)?;
         let _ = ready.send(Ok(()));
         let mut other = 0u64;
+        let (mut batch, mut got, mut buf) = (Vec::new(), Vec::new(), Vec::new());
         while !stop.load(Ordering::SeqCst) {
             if waiter.wait(Duration::from_millis(100))? == Woke::Signal {
                 continue;
             }
+            let t_wake = ipc::monotonic_ns();
+            batch.clear();
+            got.clear();
             while let Some(smp) = sub.receive().map_err(|e| format!("commands: {e:?}"))? {
                 let id = smp.header().publisher_id().value();
                 let k = smp.payload().sat as usize;
@@ -687,16 +658,34 @@ fn commands_out(
                     .checked_sub(first)
                     .filter(|i| pins.lock().ok().and_then(|p| p.get(*i).copied()) == Some(id));
                 match pinned {
-                    Some(i) => {
-                        let b = wire::encode_command(smp.payload());
-                        pubs[i]
-                            .put(b.to_vec())
-                            .wait()
-                            .map_err(|e| format!("sending a command: {e}"))?;
+                    Some(_) => {
+                        batch.push(*smp.payload());
+                        got.push(ipc::monotonic_ns());
                     }
-                    // The heartbeats this part publishes itself, or a process
-                    // that is not one of its agents: never sent on.
+                    // A process that is not one of its agents: never sent on.
                     None => other += 1,
+                }
+            }
+            if batch.is_empty() {
+                continue;
+            }
+            wire::encode_commands(&batch, &mut buf);
+            publ.put(buf.clone())
+                .wait()
+                .map_err(|e| format!("sending commands: {e}"))?;
+            if tr.on() {
+                let t_put = ipc::monotonic_ns();
+                for (c, t_recv) in batch.iter().zip(&got) {
+                    tr.row(&[
+                        c.step,
+                        c.sat as u64,
+                        c.t_world_send_ns,
+                        c.t_agent_recv_ns,
+                        c.t_agent_send_ns,
+                        t_wake,
+                        *t_recv,
+                        t_put,
+                    ]);
                 }
             }
         }
@@ -772,7 +761,6 @@ fn fault(
                             if let Ok(mut v) = p.pins.lock() {
                                 v[i] = id;
                             }
-                            p.table[k] = Pin::new(k, pid, id);
                             return format!("ok {pid}");
                         }
                         std::thread::sleep(Duration::from_millis(10));

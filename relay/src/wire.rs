@@ -6,7 +6,7 @@
 //! | key | payload | from → to |
 //! |---|---|---|
 //! | `skyw/4/R/est/HOST` | [`encode_rows`]: the step's header and only HOST's rows | bridge → host |
-//! | `skyw/4/R/cmd/K` | one `CommandMsg` (128 B, docs/ipc.md) for satellite K | the machine running K → the others |
+//! | `skyw/4/R/cmds/HOST` | [`encode_commands`]: HOST's agents' commands that were there when its daemon looked (one or more `CommandMsg`, 128 B each, docs/ipc.md) | host → bridge |
 //!
 //! Control keys (`skywctl/…`) carry the start request (JSON with its own version
 //! field, so that a daemon of another version can answer with a clear refusal), the
@@ -26,9 +26,9 @@ pub fn est_key(run: &str, host: &str) -> String {
     format!("{ROOT}/{PROTOCOL_VERSION}/{run}/est/{host}")
 }
 
-/// The key of satellite k's commands in run `run`.
-pub fn cmd_key(run: &str, k: usize) -> String {
-    format!("{ROOT}/{PROTOCOL_VERSION}/{run}/cmd/{k}")
+/// The key of HOST's agents' commands in run `run`.
+pub fn cmds_key(run: &str, host: &str) -> String {
+    format!("{ROOT}/{PROTOCOL_VERSION}/{run}/cmds/{host}")
 }
 
 /// What a relay subscribes to: every data key of every run and version, so that a
@@ -109,8 +109,8 @@ pub fn host_token(run: &str, host: &str) -> String {
 pub enum Key {
     /// Estimates rows for a host.
     Est(String),
-    /// A command of satellite k.
-    Cmd(usize),
+    /// Commands of a host's agents.
+    Cmds(String),
 }
 
 /// Why a sample was not taken: counted per reason by the receiving relay.
@@ -145,7 +145,7 @@ impl Foreign {
 }
 
 /// Parses a data key for run `run` of `n` satellites: the version first, then the run.
-pub fn parse_key(key: &str, run: &str, n: usize) -> Result<Key, Foreign> {
+pub fn parse_key(key: &str, run: &str) -> Result<Key, Foreign> {
     let mut it = key.split('/');
     if it.next() != Some(ROOT) {
         return Err(Foreign::Key);
@@ -158,10 +158,7 @@ pub fn parse_key(key: &str, run: &str, n: usize) -> Result<Key, Foreign> {
     }
     let k = match (it.next(), it.next(), it.next()) {
         (Some("est"), Some(h), None) if !h.is_empty() => Key::Est(h.to_string()),
-        (Some("cmd"), Some(t), None) => match t.parse::<usize>() {
-            Ok(k) if k < n && k.to_string() == t => Key::Cmd(k),
-            _ => return Err(Foreign::Key),
-        },
+        (Some("cmds"), Some(h), None) if !h.is_empty() => Key::Cmds(h.to_string()),
         _ => return Err(Foreign::Key),
     };
     Ok(k)
@@ -372,6 +369,41 @@ pub fn decode_command(b: &[u8], k: usize) -> Result<CommandMsg, Foreign> {
     Ok(c)
 }
 
+/// Commands of one host, as many as its daemon found at once: their count (u32), then
+/// each command's 128 bytes ([`encode_command`]).
+pub fn encode_commands(cs: &[CommandMsg], out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&(cs.len() as u32).to_le_bytes());
+    for c in cs {
+        out.extend_from_slice(&encode_command(c));
+    }
+}
+
+/// The commands of an [`encode_commands`] payload from the host that runs satellites
+/// `first..=last`: Err([`Foreign::Payload`]) when the size does not match the count,
+/// the count is 0, or a command names a satellite outside the range (the world checks
+/// the values).
+pub fn decode_commands(b: &[u8], first: usize, last: usize) -> Result<Vec<CommandMsg>, Foreign> {
+    if b.len() < 4 {
+        return Err(Foreign::Payload);
+    }
+    let m = u32_at(b, 0) as usize;
+    if m == 0 || (b.len() - 4) / COMMAND != m || (b.len() - 4) % COMMAND != 0 {
+        return Err(Foreign::Payload);
+    }
+    b[4..]
+        .chunks_exact(COMMAND)
+        .map(|c| {
+            let k = u32_at(c, 8) as usize;
+            if (first..=last).contains(&k) {
+                decode_command(c, k)
+            } else {
+                Err(Foreign::Payload)
+            }
+        })
+        .collect()
+}
+
 /// Counters of what a relay dropped, by reason.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Dropped(pub [u64; 4]);
@@ -548,23 +580,50 @@ mod tests {
         assert_eq!(decode_command(&b[..127], 5).unwrap_err(), Foreign::Payload);
     }
 
+    /// A host's commands travel together and come back bit for bit; a batch whose
+    /// size does not match its count, an empty one, or one with a command of a
+    /// satellite outside the host's range is refused whole.
+    #[test]
+    fn a_hosts_commands_cross_together_and_only_its_own() {
+        let c = |sat: u32, step: u64| CommandMsg {
+            step,
+            sat,
+            force: [1e-7 * sat as f64, -0.0, 0.1 + 0.2],
+            t_agent_send_ns: u64::MAX - sat as u64,
+            ..Default::default()
+        };
+        let cs = [c(3, 9), c(5, 9), c(3, 8)];
+        let mut b = Vec::new();
+        encode_commands(&cs, &mut b);
+        assert_eq!(b.len(), 4 + 3 * COMMAND);
+        assert_eq!(decode_commands(&b, 3, 5).unwrap(), cs.to_vec());
+        // Satellite 5 is not on a host of 3–4, 3 not on one of 4–5.
+        assert_eq!(decode_commands(&b, 3, 4).unwrap_err(), Foreign::Payload);
+        assert_eq!(decode_commands(&b, 4, 5).unwrap_err(), Foreign::Payload);
+        assert_eq!(decode_commands(&b[..b.len() - 1], 3, 5).unwrap_err(), Foreign::Payload);
+        let mut v = b.clone();
+        v[0] = 2; // claims 2, carries 3
+        assert_eq!(decode_commands(&v, 3, 5).unwrap_err(), Foreign::Payload);
+        encode_commands(&[], &mut v);
+        assert_eq!(v, [0, 0, 0, 0]);
+        assert_eq!(decode_commands(&v, 3, 5).unwrap_err(), Foreign::Payload);
+        assert_eq!(decode_commands(&[1, 0], 3, 5).unwrap_err(), Foreign::Payload);
+    }
+
     #[test]
     fn keys_of_another_run_or_version_are_told_apart() {
         let r = "skyw-1-0000abcd";
-        assert_eq!(parse_key(&est_key(r, "b"), r, 4), Ok(Key::Est("b".into())));
-        assert_eq!(parse_key(&cmd_key(r, 3), r, 4), Ok(Key::Cmd(3)));
-        assert_eq!(parse_key(&cmd_key(r, 4), r, 4), Err(Foreign::Key));
+        assert_eq!(parse_key(&est_key(r, "b"), r), Ok(Key::Est("b".into())));
+        assert_eq!(parse_key(&cmds_key(r, "b"), r), Ok(Key::Cmds("b".into())));
         assert_eq!(
-            parse_key(&cmd_key("skyw-2-0000abcd", 3), r, 4),
+            parse_key(&cmds_key("skyw-2-0000abcd", "b"), r),
             Err(Foreign::Run)
         );
-        let old = format!("skyw/3/{r}/cmd/1");
-        assert_eq!(parse_key(&old, r, 4), Err(Foreign::Version));
-        assert_eq!(
-            parse_key(&format!("skyw/4/{r}/cmd/01"), r, 4),
-            Err(Foreign::Key)
-        );
-        assert_eq!(parse_key(&format!("skyw/4/{r}/x"), r, 4), Err(Foreign::Key));
+        let old = format!("skyw/3/{r}/cmds/b");
+        assert_eq!(parse_key(&old, r), Err(Foreign::Version));
+        assert_eq!(parse_key(&format!("skyw/4/{r}/cmds"), r), Err(Foreign::Key));
+        assert_eq!(parse_key(&format!("skyw/4/{r}/cmd/1"), r), Err(Foreign::Key));
+        assert_eq!(parse_key(&format!("skyw/4/{r}/x"), r), Err(Foreign::Key));
         let mut d = Dropped::default();
         d.add(Foreign::Run);
         d.add(Foreign::Run);
