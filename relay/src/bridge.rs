@@ -573,7 +573,9 @@ fn host_in(
                         let k = c.sat as usize;
                         // A command of an agent that is gone for the world (killed,
                         // its host lost): a straggler, not sent on.
-                        let Some(p) = &pubs[k - l.first] else { continue };
+                        let Some(p) = &pubs[k - l.first] else {
+                            continue;
+                        };
                         let _ = p.send_copy(c);
                         tell.data()?;
                         if tr.on() {

@@ -425,9 +425,8 @@ fn part(
             &format!("{}-cmd", p.host),
             "step,sat,t_world_send,t_agent_recv,t_agent_send,t_wake,t_recv,t_put",
         );
-        let h = std::thread::spawn(move || {
-            commands_out(&local, n, first, pins, publ, stop, rtx, tr)
-        });
+        let h =
+            std::thread::spawn(move || commands_out(&local, n, first, pins, publ, stop, rtx, tr));
         // Its subscriber must exist before the first estimates reach the agents: a
         // command sent before it would be lost (iceoryx2 keeps no history of it).
         rrx.recv_timeout(Duration::from_secs(30))

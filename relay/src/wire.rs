@@ -600,14 +600,20 @@ mod tests {
         // Satellite 5 is not on a host of 3–4, 3 not on one of 4–5.
         assert_eq!(decode_commands(&b, 3, 4).unwrap_err(), Foreign::Payload);
         assert_eq!(decode_commands(&b, 4, 5).unwrap_err(), Foreign::Payload);
-        assert_eq!(decode_commands(&b[..b.len() - 1], 3, 5).unwrap_err(), Foreign::Payload);
+        assert_eq!(
+            decode_commands(&b[..b.len() - 1], 3, 5).unwrap_err(),
+            Foreign::Payload
+        );
         let mut v = b.clone();
         v[0] = 2; // claims 2, carries 3
         assert_eq!(decode_commands(&v, 3, 5).unwrap_err(), Foreign::Payload);
         encode_commands(&[], &mut v);
         assert_eq!(v, [0, 0, 0, 0]);
         assert_eq!(decode_commands(&v, 3, 5).unwrap_err(), Foreign::Payload);
-        assert_eq!(decode_commands(&[1, 0], 3, 5).unwrap_err(), Foreign::Payload);
+        assert_eq!(
+            decode_commands(&[1, 0], 3, 5).unwrap_err(),
+            Foreign::Payload
+        );
     }
 
     #[test]
@@ -622,7 +628,10 @@ mod tests {
         let old = format!("skyw/3/{r}/cmds/b");
         assert_eq!(parse_key(&old, r), Err(Foreign::Version));
         assert_eq!(parse_key(&format!("skyw/4/{r}/cmds"), r), Err(Foreign::Key));
-        assert_eq!(parse_key(&format!("skyw/4/{r}/cmd/1"), r), Err(Foreign::Key));
+        assert_eq!(
+            parse_key(&format!("skyw/4/{r}/cmd/1"), r),
+            Err(Foreign::Key)
+        );
         assert_eq!(parse_key(&format!("skyw/4/{r}/x"), r), Err(Foreign::Key));
         let mut d = Dropped::default();
         d.add(Foreign::Run);
