@@ -388,7 +388,7 @@ pub fn decode_commands(b: &[u8], first: usize, last: usize) -> Result<Vec<Comman
         return Err(Foreign::Payload);
     }
     let m = u32_at(b, 0) as usize;
-    if m == 0 || (b.len() - 4) / COMMAND != m || (b.len() - 4) % COMMAND != 0 {
+    if m == 0 || m.checked_mul(COMMAND) != Some(b.len() - 4) {
         return Err(Foreign::Payload);
     }
     b[4..]
