@@ -14,6 +14,8 @@
 //! * every number is finite and plausible: |r| within 10⁵ … 10¹⁰ m, |v| ≤ 10⁶ m/s for
 //!   its own state; |ρ| ≤ 10¹⁰ m, |ρ̇| ≤ 10⁶ m/s for a peer.
 
+use model::frames::{Cartesian, Relative};
+use model::V3;
 use msgs::ipc::{self, kind, RelState, StepHeader};
 use msgs::{Estimate, Peer};
 
@@ -79,6 +81,20 @@ pub enum Row {
     Left,
 }
 
+/// [`Row`] without the estimate: what [`Inbox::check_into`] found (the estimate, if
+/// any, is in the caller's buffer).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Got {
+    /// An estimate to answer (decoded into the buffer).
+    Estimate,
+    /// No estimate this step.
+    Nothing,
+    /// The run is over for this satellite.
+    End,
+    /// Its satellite has left the swarm.
+    Left,
+}
+
 /// The checks of one agent.
 #[derive(Clone, Debug)]
 pub struct Inbox {
@@ -89,6 +105,10 @@ pub struct Inbox {
     pub n_steps: u64,
     /// The last step used.
     pub last: Option<u64>,
+    /// `seen[j] == pass`: peer j has been met in the row being checked (a fresh `pass`
+    /// per row, so nothing is cleared or allocated per sample).
+    seen: Vec<u64>,
+    pass: u64,
 }
 
 fn finite3(a: &[f64; 3]) -> bool {
@@ -99,6 +119,10 @@ fn norm3(a: &[f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
+fn v3(a: &[f64; 3]) -> V3 {
+    V3::new(a[0], a[1], a[2])
+}
+
 impl Inbox {
     pub fn new(sat: usize, n: usize, step_s: f64, n_steps: u64) -> Self {
         Self {
@@ -107,17 +131,44 @@ impl Inbox {
             step_s,
             n_steps,
             last: None,
+            seen: vec![0; n],
+            pass: 0,
         }
     }
 
     /// Checks a sample (header, number of entries, the agent's row); on success the
-    /// step counts as used.
+    /// step counts as used. Allocates the estimate ([`Inbox::check_into`] does not).
     pub fn check(
         &mut self,
         h: &StepHeader,
         entries: usize,
         row: Option<&[RelState]>,
     ) -> Result<Row, EstReject> {
+        let mut est = Estimate {
+            step: 0,
+            t: 0.0,
+            sat: self.sat,
+            own: Cartesian::new(V3::zeros(), V3::zeros()),
+            peers: Vec::new(),
+        };
+        Ok(match self.check_into(h, entries, row, &mut est)? {
+            Got::Estimate => Row::Estimate(est),
+            Got::Nothing => Row::Nothing,
+            Got::End => Row::End,
+            Got::Left => Row::Left,
+        })
+    }
+
+    /// [`Inbox::check`], decoding an accepted estimate into `est` (its peer list reused:
+    /// no allocation once it has grown to the row's size). On `Err` `est` holds
+    /// nothing meaningful.
+    pub fn check_into(
+        &mut self,
+        h: &StepHeader,
+        entries: usize,
+        row: Option<&[RelState]>,
+        est: &mut Estimate,
+    ) -> Result<Got, EstReject> {
         if h.version != ipc::PROTOCOL_VERSION {
             return Err(EstReject::Version);
         }
@@ -130,12 +181,22 @@ impl Inbox {
             return Err(EstReject::Step);
         }
         let row = row.ok_or(EstReject::Size)?;
-        let r = self.row(h, row)?;
+        let r = self.row_into(h, row, est)?;
         self.last = Some(h.step);
         Ok(r)
     }
 
-    fn row(&self, h: &StepHeader, row: &[RelState]) -> Result<Row, EstReject> {
+    /// The row's checks and its decoding in one pass over its entries (it lies in
+    /// shared memory the world has just written: each cache line is fetched once).
+    /// The verdicts are those of the checks in turn: a malformed row is `Row` even
+    /// when it also holds a NaN; a NaN is `NonFinite` even beside an implausible
+    /// magnitude.
+    fn row_into(
+        &mut self,
+        h: &StepHeader,
+        row: &[RelState],
+        est: &mut Estimate,
+    ) -> Result<Got, EstReject> {
         let Some(e0) = row.first() else {
             return Err(EstReject::Size);
         };
@@ -145,41 +206,54 @@ impl Inbox {
         let rest = &row[1..];
         let all_empty = |r: &[RelState]| r.iter().all(|e| e.kind == kind::EMPTY);
         match e0.kind {
-            kind::END if all_empty(rest) => return Ok(Row::End),
-            kind::LEFT if all_empty(rest) => return Ok(Row::Left),
-            kind::EMPTY if all_empty(rest) => return Ok(Row::Nothing),
+            kind::END if all_empty(rest) => return Ok(Got::End),
+            kind::LEFT if all_empty(rest) => return Ok(Got::Left),
+            kind::EMPTY if all_empty(rest) => return Ok(Got::Nothing),
             kind::OWN => {}
             _ => return Err(EstReject::Row),
         }
-        let peers = rest.iter().take_while(|e| e.kind == kind::PEER).count();
+        let mut finite = finite3(&e0.p) && finite3(&e0.v);
+        let r = norm3(&e0.p);
+        let mut plausible = (R_MIN_M..=R_MAX_M).contains(&r) && norm3(&e0.v) <= V_MAX_MPS;
+        self.pass = self.pass.wrapping_add(1);
+        let pass = self.pass;
+        est.step = h.step;
+        est.t = h.t;
+        est.sat = e0.sat as usize;
+        est.own = Cartesian::new(v3(&e0.p), v3(&e0.v));
+        est.peers.clear();
+        let mut peers = 0;
+        for e in rest {
+            if e.kind != kind::PEER {
+                break;
+            }
+            let j = e.sat as usize;
+            if j >= self.n || j == self.sat || self.seen[j] == pass {
+                return Err(EstReject::Row);
+            }
+            self.seen[j] = pass;
+            peers += 1;
+            let ok = finite3(&e.p) && finite3(&e.v);
+            finite &= ok;
+            plausible &= norm3(&e.p) <= R_MAX_M && norm3(&e.v) <= V_MAX_MPS;
+            est.peers.push(Peer {
+                sat: j,
+                rel: Relative {
+                    p: v3(&e.p),
+                    v: v3(&e.v),
+                },
+            });
+        }
         if !all_empty(&rest[peers..]) {
             return Err(EstReject::Row);
         }
-        let mut seen = vec![false; self.n];
-        for e in &rest[..peers] {
-            let j = e.sat as usize;
-            if j >= self.n || j == self.sat || seen[j] {
-                return Err(EstReject::Row);
-            }
-            seen[j] = true;
-        }
-        let states = std::iter::once(e0).chain(&rest[..peers]);
-        if !states.clone().all(|e| finite3(&e.p) && finite3(&e.v)) {
+        if !finite {
             return Err(EstReject::NonFinite);
         }
-        let r = norm3(&e0.p);
-        if !(R_MIN_M..=R_MAX_M).contains(&r) || norm3(&e0.v) > V_MAX_MPS {
+        if !plausible {
             return Err(EstReject::Range);
         }
-        if rest[..peers]
-            .iter()
-            .any(|e| norm3(&e.p) > R_MAX_M || norm3(&e.v) > V_MAX_MPS)
-        {
-            return Err(EstReject::Range);
-        }
-        let est = ipc::decode_row(h, row).ok_or(EstReject::Row)?;
-        debug_assert!(est.peers.iter().all(|p: &Peer| p.sat < self.n));
-        Ok(Row::Estimate(est))
+        Ok(Got::Estimate)
     }
 }
 
@@ -366,6 +440,46 @@ mod tests {
             // A dropped sample does not count as used: the genuine one still passes.
             assert!(b.check(&header(5), 9, Some(&good)).is_ok(), "{what}");
         }
+    }
+
+    #[test]
+    fn the_reused_buffer_holds_exactly_the_rows_estimate() {
+        // A row of two peers, then one of one peer, into the same buffer: the second
+        // decodes to exactly what `decode_row` reads (no peer left over), and a row
+        // rejected half-way leaves the next good row unaffected.
+        let mut ib = Inbox::new(1, 3, 60.0, 2400);
+        let mut est = Estimate {
+            step: 0,
+            t: 0.0,
+            sat: 1,
+            own: Cartesian::new(V3::zeros(), V3::zeros()),
+            peers: Vec::new(),
+        };
+        let two = row_of(1, &[0, 2]);
+        assert_eq!(
+            ib.check_into(&header(1), 9, Some(&two), &mut est),
+            Ok(Got::Estimate)
+        );
+        assert_eq!(Some(&est), ipc::decode_row(&header(1), &two).as_ref());
+        let mut twice = two.clone();
+        twice[2].sat = twice[1].sat;
+        assert_eq!(
+            ib.check_into(&header(2), 9, Some(&twice), &mut est),
+            Err(EstReject::Row)
+        );
+        let one = row_of(1, &[2]);
+        assert_eq!(
+            ib.check_into(&header(2), 9, Some(&one), &mut est),
+            Ok(Got::Estimate)
+        );
+        assert_eq!(Some(&est), ipc::decode_row(&header(2), &one).as_ref());
+        assert_eq!(est.peers.len(), 1);
+        // Peer 2 was met in the rows before: a new row may carry it again.
+        assert_eq!(
+            ib.check_into(&header(3), 9, Some(&two), &mut est),
+            Ok(Got::Estimate)
+        );
+        assert_eq!(Some(&est), ipc::decode_row(&header(3), &two).as_ref());
     }
 
     #[test]

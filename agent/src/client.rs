@@ -3,8 +3,10 @@
 //!
 //! The agent sleeps on the run's wake-up word ([`msgs::wake`]: one `FUTEX_WAIT`, no
 //! busy polling; an idle agent uses no CPU), drains the estimates subscriber after every
-//! wake-up and before every wait, answers each new step that carries an estimate for
-//! it, and exits when its row of a sample says the run is over for its satellite
+//! wake-up (until it has answered a step: then it waits at once, the word it read before
+//! the drain tells it of anything newer), answers each new step that carries an
+//! estimate for it — checked and decoded in one pass into one reused buffer
+//! ([`Inbox::check_into`]) — and exits when its row of a sample says the run is over for its satellite
 //! ([`ipc::kind::END`]) or that its satellite has left the swarm
 //! ([`ipc::kind::LEFT`]), on a terminating signal, or — checked on every idle timeout
 //! of [`AGENT_IDLE_CHECK`] — when the world process is gone. Any process of the run's
@@ -31,14 +33,15 @@
 //! ([`Scenario::delay_ms_at`]). With `sim.wait = "spin"` it polls the estimates
 //! subscriber for up to `sim.spin_us` before each blocking wait ([`msgs::wait`]).
 
-use crate::checks::{worth_logging, EstReject, Inbox, Row};
+use crate::checks::{worth_logging, EstReject, Got, Inbox};
 use crate::Controller;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::{NonFatalFetchableSignal, SignalHandler};
 use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_HELLO};
+use msgs::scenario::FaultAction;
 use msgs::wait::Wait;
 use msgs::wake::{Wake, Woke};
-use msgs::Scenario;
+use msgs::{Estimate, Scenario};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -223,6 +226,37 @@ fn world_publisher<P: IceoryxSend + std::fmt::Debug + ?Sized, H: std::fmt::Debug
     }
 }
 
+/// Whether anyone but the world listens to the commands event (a relay's bridge, a
+/// tool such as `iox2`): the world itself sleeps on the arrivals word
+/// ([`msgs::wake`]) during the steps and never reads the event there, so the agent
+/// notifies it only for such listeners. The listeners are looked at again whenever
+/// their number changes (one atomic load per step); without the world's pid every
+/// listener counts as another.
+struct Outside {
+    listeners: Option<usize>,
+    others: bool,
+}
+
+impl Outside {
+    fn others(&mut self, ev: &ipc::EventService, world_pid: Option<u32>) -> bool {
+        let dc = ev.dynamic_config();
+        let now = dc.number_of_listeners();
+        if self.listeners != Some(now) {
+            self.listeners = Some(now);
+            let mut others = false;
+            dc.list_listeners(|l| {
+                let pid = l.node_id.pid::<ipc::Ipc>().ok().map(|p| p.value());
+                let world = world_pid.is_some_and(|w| pid == Some(w as i32))
+                    && l.listener_name.as_str() == "world";
+                others |= !world;
+                CallbackProgression::Continue
+            });
+            self.others = others;
+        }
+        self.others
+    }
+}
+
 /// Runs one agent until the run ends.
 pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     // iceoryx2's signal handler first (its first use installs it): a SIGTERM while the
@@ -246,6 +280,23 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let mut ctrl = Controller::from_scenario(&s, sat, pixels);
     let n_steps = msgs::limits::steps(&s) as u64;
     let mut inbox = Inbox::new(sat, n, s.sim.step_s, n_steps);
+    // The estimate of each step is decoded into this one buffer.
+    let mut est_buf = Estimate {
+        step: 0,
+        t: 0.0,
+        sat,
+        own: model::frames::Cartesian::new(model::V3::zeros(), model::V3::zeros()),
+        peers: Vec::with_capacity(n),
+    };
+    // Whether the scenario delays this satellite's answers at all.
+    let delays = s
+        .faults
+        .iter()
+        .any(|f| f.sat == sat && f.action == FaultAction::Delay);
+    let mut outside = Outside {
+        listeners: None,
+        others: true,
+    };
     let mut dropped = Dropped {
         sat,
         estimates: 0,
@@ -302,29 +353,31 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
             }
             seen_world = true;
             let rows = smp.payload();
-            let verdict = inbox.check(&h, rows.len(), ipc::sample_row(rows, n, sat));
+            let verdict =
+                inbox.check_into(&h, rows.len(), ipc::sample_row(rows, n, sat), &mut est_buf);
             drop(smp);
-            let e = match verdict {
+            let got = match verdict {
                 Err(why) => {
                     dropped.estimate(why, h.step);
                     continue;
                 }
-                Ok(Row::End) => return Ok(AgentEnd::WorldFinished),
-                Ok(Row::Left) => return Ok(AgentEnd::LeftSwarm(h.step)),
-                Ok(Row::Nothing) => None,
-                Ok(Row::Estimate(e)) => Some(e),
+                Ok(Got::End) => return Ok(AgentEnd::WorldFinished),
+                Ok(Got::Left) => return Ok(AgentEnd::LeftSwarm(h.step)),
+                Ok(g) => g,
             };
             if a.exit_at_step == Some(h.step) {
                 return Ok(AgentEnd::TestExit);
             }
-            let Some(e) = e else { continue };
+            if got != Got::Estimate {
+                continue;
+            }
             // A `delay` fault of the scenario: answer this step `delay_ms` late (the
             // world has moved on by then and discards the answer as late).
-            let delay_ms = s.delay_ms_at(sat, h.t);
+            let delay_ms = if delays { s.delay_ms_at(sat, h.t) } else { 0.0 };
             if delay_ms > 0.0 {
                 std::thread::sleep(std::time::Duration::from_secs_f64(delay_ms / 1000.0));
             }
-            let c = ctrl.command(&e);
+            let c = ctrl.command(&est_buf);
             let mut m = CommandMsg::from_command(&c);
             m.t_world_send_ns = h.t_send_ns;
             m.t_agent_recv_ns = t_recv;
@@ -341,13 +394,18 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
                 publ.send_copy(m)
                     .map_err(|e| format!("step {}: send command: {e:?}", h.step))?;
             }
-            // Wake the world when this completes its step; the iceoryx2 event too,
-            // for outside listeners (the world does not wait on it during a step, so
-            // its coalesced wake-ups cost a few atomic operations).
+            // Wake the world when this completes its step; the iceoryx2 event only
+            // for other listeners (`Outside`).
             wake.command_sent();
-            notifier
-                .notify()
-                .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
+            if outside.others(&cmd_ev, a.world_pid) {
+                notifier
+                    .notify()
+                    .map_err(|e| format!("step {}: notify world: {e:?}", h.step))?;
+            }
+            // Answered: straight to the wait. A newer sample cannot be in the
+            // subscriber unless the world published after `seen` was read, and then
+            // the wait returns at once (one `receive()` per step instead of two).
+            break;
         }
         match wait_for_world(&wake, seen, &sub, &wait)? {
             // A SIGTERM is seen at the top of the loop (caught_signal).

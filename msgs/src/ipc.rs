@@ -380,20 +380,53 @@ pub fn encode_sample(rows: &[RowOut], mut put: impl FnMut(usize, RelState)) {
         );
         at += r.len();
     }
+    // Each entry written once, in order (what `encode_row` and its siblings write
+    // into a row of exactly `r.len()` entries).
     let mut at = rows.len();
-    let mut row: Vec<RelState> = Vec::new();
+    let bare = |sat: usize, kind: u32| RelState {
+        sat: sat as u32,
+        kind,
+        p: [0.0; 3],
+        v: [0.0; 3],
+    };
     for r in rows {
-        row.clear();
-        row.resize(r.len(), RelState::default());
         match r {
-            RowOut::Estimate(e) => encode_row(Some(e), e.sat, &mut row),
-            RowOut::Nothing(k) => encode_row(None, *k, &mut row),
-            RowOut::End(k) => encode_end(*k, &mut row),
-            RowOut::Left(k) => encode_left(*k, &mut row),
-        }
-        for e in row.drain(..) {
-            put(at, e);
-            at += 1;
+            RowOut::Estimate(e) => {
+                put(
+                    at,
+                    RelState {
+                        sat: e.sat as u32,
+                        kind: kind::OWN,
+                        p: a3(&e.own.r),
+                        v: a3(&e.own.v),
+                    },
+                );
+                at += 1;
+                for peer in &e.peers {
+                    put(
+                        at,
+                        RelState {
+                            sat: peer.sat as u32,
+                            kind: kind::PEER,
+                            p: a3(&peer.rel.p),
+                            v: a3(&peer.rel.v),
+                        },
+                    );
+                    at += 1;
+                }
+            }
+            RowOut::Nothing(k) => {
+                put(at, bare(*k, kind::EMPTY));
+                at += 1;
+            }
+            RowOut::End(k) => {
+                put(at, bare(*k, kind::END));
+                at += 1;
+            }
+            RowOut::Left(k) => {
+                put(at, bare(*k, kind::LEFT));
+                at += 1;
+            }
         }
     }
 }
@@ -1044,6 +1077,64 @@ mod tests {
         // Everyone hears everyone: N + N² entries, the most there can be.
         assert_eq!(max_sample_len(58, 57), 58 + 58 * 58);
         assert_eq!(max_sample_len(256, 8), 256 * 10);
+    }
+
+    #[test]
+    fn the_sample_holds_exactly_what_the_row_encoders_write() {
+        // Every kind of row, each entry written once: the sample equals the index
+        // followed by `encode_row` / `encode_end` / `encode_left` of each row, and
+        // every entry is written (none left at the filler).
+        let (e0, e3) = (est(0, &[1, 3, 4]), est(3, &[0]));
+        let rows = [
+            RowOut::Estimate(&e0),
+            RowOut::Nothing(1),
+            RowOut::End(2),
+            RowOut::Estimate(&e3),
+            RowOut::Left(4),
+        ];
+        let filler = RelState {
+            sat: 77,
+            kind: 99,
+            p: [f64::NAN; 3],
+            v: [1.5; 3],
+        };
+        let mut sample = vec![filler; sample_len(&rows)];
+        let mut writes = 0;
+        encode_sample(&rows, |j, e| {
+            sample[j] = e;
+            writes += 1;
+        });
+        assert_eq!(writes, sample.len());
+        let mut want: Vec<RelState> = Vec::new();
+        let mut at = rows.len();
+        for r in &rows {
+            want.push(RelState {
+                sat: at as u32,
+                kind: kind::ROW,
+                ..Default::default()
+            });
+            at += r.len();
+        }
+        for r in &rows {
+            let mut row = vec![filler; r.len()];
+            match r {
+                RowOut::Estimate(e) => encode_row(Some(e), e.sat, &mut row),
+                RowOut::Nothing(k) => encode_row(None, *k, &mut row),
+                RowOut::End(k) => encode_end(*k, &mut row),
+                RowOut::Left(k) => encode_left(*k, &mut row),
+            }
+            want.extend(row);
+        }
+        // Bit for bit (the own velocity has a −0.0).
+        let bits = |v: &[RelState]| -> Vec<(u32, u32, [u64; 6])> {
+            v.iter()
+                .map(|e| {
+                    let f = [e.p[0], e.p[1], e.p[2], e.v[0], e.v[1], e.v[2]];
+                    (e.sat, e.kind, f.map(f64::to_bits))
+                })
+                .collect()
+        };
+        assert_eq!(bits(&sample), bits(&want));
     }
 
     #[test]

@@ -427,7 +427,11 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
     } else {
         Launcher::none(n)
     };
-    let r = serve(a, &s, &run, sim, nofile, t_start, &mut pins, &mut launcher);
+    let go = || serve(a, &s, &run, sim, nofile, t_start, &mut pins, &mut launcher);
+    let r = match world_pool(a.threads) {
+        Some(pool) => pool.install(go),
+        None => go(),
+    };
     let orphan = crate::pins::parent_pid() != parent || launcher.closed;
     match r {
         Err(e) if orphan && a.pin_stdin => {
@@ -438,6 +442,26 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
         }
         r => r,
     }
+}
+
+/// The world's worker threads (`--threads`, ≥ 2): a pool of its own whose thread 0 is
+/// the world's main thread. The physics' parallel parts (`Simulation::threads`) then
+/// run on the calling thread plus `threads − 1` workers, and the main thread never
+/// blocks on them. With rayon's global pool the main thread handed every parallel
+/// part to `threads` workers and slept, and every worker left idle yields the processor
+/// 32 times before it sleeps — on 2 processors shared with the N agents it has just
+/// woken, that was ≈ 35 context switches per step of the 40 h «ИПМ» run (≈ 100 per
+/// step against ≈ 67 with this pool; docs/latency.md, "Where the processes' time
+/// goes"). None (the global pool) for one thread or when the pool cannot be made.
+fn world_pool(threads: usize) -> Option<rayon::ThreadPool> {
+    if threads <= 1 {
+        return None;
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .use_current_thread()
+        .build()
+        .ok()
 }
 
 /// The clean-up of a run whose launcher died (after every iceoryx2 object of the world
@@ -616,8 +640,10 @@ fn serve(
     let mut missed_steps: u64 = 0;
     let mut late: u64 = 0;
     let mut last_pct = -1i64;
-    // Wall time per phase: estimates + send, gather, record + truth, propagation.
-    let mut phases = [0.0f64; 4];
+    // Wall time per phase: estimates + send, gather, record + truth, propagation; and
+    // of the first, the send (encode, loan, send) and the wake-up of the agents (on
+    // two processors the woken agents run before the call returns).
+    let mut phases = [0.0f64; 6];
     let mut est_bytes = SampleSizes::default();
     let t_loop = Instant::now();
     let mut out = std::io::stdout();
@@ -751,6 +777,7 @@ fn serve(
                 None => ipc::RowOut::Nothing(i),
             })
             .collect();
+        let ph_send = Instant::now();
         let len = ipc::sample_len(&rows_out);
         if len > max_len {
             return Err(format!(
@@ -788,14 +815,19 @@ fn serve(
         sample
             .send()
             .map_err(|e| format!("step {step}: sending estimates: {e:?}"))?;
+        let ph_wake = Instant::now();
+        phases[4] += (ph_wake - ph_send).as_secs_f64();
         // One FUTEX_WAKE for all agents; the iceoryx2 event for outside listeners
         // (a relay, a tool): it costs one wake-up per such listener, none per agent.
         wake.publish_step();
-        est_notifier
-            .notify()
-            .map_err(|e| format!("step {step}: notifying listeners: {e:?}"))?;
+        if est_ev.dynamic_config().number_of_listeners() > 0 {
+            est_notifier
+                .notify()
+                .map_err(|e| format!("step {step}: notifying listeners: {e:?}"))?;
+        }
 
         let ph1 = Instant::now();
+        phases[5] += (ph1 - ph_wake).as_secs_f64();
         let mut cmds: Vec<Option<Command>> = vec![None; n];
         let mut got = 0usize;
         let t_deadline = Instant::now() + deadline;
@@ -940,7 +972,7 @@ fn serve(
         let ph2 = Instant::now();
         sim.apply(&cmds);
         sim.record();
-        publish_truth(&sim, &truth_pub, &truth_notifier, n)?;
+        publish_truth(&sim, &truth_pub, &truth_ev, &truth_notifier, n)?;
         if let Some((sink, fm)) = frames.as_mut() {
             fm.after_record(
                 &sim,
@@ -1076,7 +1108,7 @@ fn serve(
         o.insert("estimates_sample".into(), est_bytes.json(max_len));
         o.insert(
             "world_phases_s".into(),
-            json!({"estimates_send": phases[0], "gather": phases[1], "record_truth": phases[2], "propagation": phases[3]}),
+            json!({"estimates_send": phases[0], "send": phases[4], "wake": phases[5], "gather": phases[1], "record_truth": phases[2], "propagation": phases[3]}),
         );
     }
     write_outputs(&a.out, &sim, &summary, &log.text, &lat)
@@ -1301,9 +1333,13 @@ fn progress_line(out: &mut std::io::Stdout, sim: &Simulation) {
     }
 }
 
+/// Publishes the truth of the step just recorded and notifies the truth event's
+/// listeners (an observer, the Python binding, `iox2`), if there are any: nothing in
+/// the run itself waits on it.
 fn publish_truth(
     sim: &Simulation,
     p: &ipc::TruthPublisher,
+    truth_ev: &ipc::EventService,
     notifier: &ipc::IpcNotifier,
     n: usize,
 ) -> Result<(), String> {
@@ -1330,9 +1366,11 @@ fn publish_truth(
     };
     smp.send()
         .map_err(|e| format!("step {step}: sending the truth: {e:?}"))?;
-    notifier
-        .notify()
-        .map_err(|e| format!("step {step}: notifying observers: {e:?}"))?;
+    if truth_ev.dynamic_config().number_of_listeners() > 0 {
+        notifier
+            .notify()
+            .map_err(|e| format!("step {step}: notifying observers: {e:?}"))?;
+    }
     Ok(())
 }
 

@@ -669,3 +669,56 @@ fn agents_read_nothing_but_their_estimates() {
     crate::common::assert_no_leftovers(&id);
     let _ = fs::remove_dir_all(&d);
 }
+
+#[test]
+fn outside_listeners_are_woken_every_step() {
+    // The world and the agents sleep on the run's wake-up words (msgs::wake), and the
+    // agents and the world notify the iceoryx2 events only while someone else listens
+    // (agent::client's `Outside`, world::server): a listener that attaches to the
+    // commands and the estimates events during a run must be woken by every step's
+    // commands and estimates from then on.
+    use msgs::ipc;
+    let d = tmp_dir("outside-listeners");
+    let scen = paced_scenario(&d, 1.0);
+    let id = run_id();
+    let out = d.join("run");
+    let mut run = start_run(&scen, &out, &id, false);
+    wait_stepping(&out, &mut run);
+    let r = ipc::RunId::new(&id).unwrap();
+    let cfg = ipc::config(&r, 6).unwrap();
+    let node = ipc::node("observer-events", &cfg).unwrap();
+    let cmd_ev = ipc::event_service(&node, &r, "commands", 6).unwrap();
+    let est_ev = ipc::event_service(&node, &r, "estimates", 6).unwrap();
+    let cmd_l = ipc::listener(&cmd_ev, "observer-commands").unwrap();
+    let est_l = ipc::listener(&est_ev, "observer-estimates").unwrap();
+    // Each step lasts ≥ 100 ms (agent 5's delay): over 1.5 s ≥ 10 steps. A listener
+    // is woken at least once per step it hears (wake-ups within a step coalesce).
+    let count = |l: &ipc::IpcListener| {
+        let t0 = std::time::Instant::now();
+        let mut woken = 0;
+        while t0.elapsed() < Duration::from_millis(1500) {
+            let mut data = false;
+            l.timed_wait(
+                |e| data |= e.id.as_value() == ipc::EV_DATA,
+                Duration::from_millis(300),
+            )
+            .expect("wait for events");
+            if data {
+                woken += 1;
+            }
+        }
+        woken
+    };
+    let (c, e) = (count(&cmd_l), count(&est_l));
+    drop((cmd_l, est_l, cmd_ev, est_ev, node));
+    let (st, _, err) = run.finish(Duration::from_secs(900));
+    assert!(st.success(), "skywriter run failed ({st}): {err}");
+    println!("woken in 1.5 s: commands {c}, estimates {e}");
+    assert!(c >= 5, "the commands listener was woken {c} times in 1.5 s");
+    assert!(
+        e >= 5,
+        "the estimates listener was woken {e} times in 1.5 s"
+    );
+    crate::common::assert_no_leftovers(&id);
+    let _ = fs::remove_dir_all(&d);
+}
