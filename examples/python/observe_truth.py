@@ -41,7 +41,7 @@ except ImportError:
 #: Every run id starts with this; every file of a run starts with "<run id>_".
 FILE_PREFIX_ROOT = "skyw"
 #: msgs::ipc::PROTOCOL_VERSION
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 #: Event ids msgs::ipc::EV_DATA and EV_END.
 EV_DATA = 1
 EV_END = 3

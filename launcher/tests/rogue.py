@@ -28,7 +28,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 EV_DATA = 1
 EV_END = 3
 U64_MAX = (1 << 64) - 1

@@ -69,8 +69,12 @@ pub fn worth_logging(count: u64) -> bool {
 /// Version of this wire protocol (in every [`StepHeader`]). 2: single-publisher
 /// estimates, truth and pins services, the [`kind::END`] row, the rejection counters
 /// of [`CommandMsg`]. 3: the [`kind::LEFT`] row and [`CommandMsg::show_site`]. 4:
-/// sparse estimates rows behind an index ([`kind::ROW`], [`encode_sample`]).
-pub const PROTOCOL_VERSION: u32 = 4;
+/// sparse estimates rows behind an index ([`kind::ROW`], [`encode_sample`]). 5: the
+/// same iceoryx2 messages; across hosts (the relay, docs/multihost.md) a host's
+/// commands travel together, one Zenoh message per wake-up of its daemon
+/// (`skyw/5/R/cmds/HOST` instead of one `cmd/K` per agent), so a daemon of version 4
+/// and a bridge of 5 would not understand each other and must refuse each other.
+pub const PROTOCOL_VERSION: u32 = 5;
 /// Event id: new data (an estimate sample, a command, a truth sample).
 pub const EV_DATA: usize = 1;
 /// Event id: an agent has created all its ports (start-up gate).
@@ -184,7 +188,7 @@ pub struct CommandMsg {
     pub rejected_estimates: u32,
     /// Always 0: agents read no peers' commands any more (they were heartbeats until
     /// the world became the channel, docs/links.md); kept so that the layout, and
-    /// every reader of it, stays that of version 4.
+    /// every reader of it, stays that of version 4 (and 5).
     pub rejected_heartbeats: u32,
     /// [`Command::show_site`] + 1; 0 = not showing.
     pub show_site: u32,

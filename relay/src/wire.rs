@@ -5,8 +5,8 @@
 //!
 //! | key | payload | from → to |
 //! |---|---|---|
-//! | `skyw/4/R/est/HOST` | [`encode_rows`]: the step's header and only HOST's rows | bridge → host |
-//! | `skyw/4/R/cmds/HOST` | [`encode_commands`]: HOST's agents' commands that were there when its daemon looked (one or more `CommandMsg`, 128 B each, docs/ipc.md) | host → bridge |
+//! | `skyw/5/R/est/HOST` | [`encode_rows`]: the step's header and only HOST's rows | bridge → host |
+//! | `skyw/5/R/cmds/HOST` | [`encode_commands`]: HOST's agents' commands that were there when its daemon looked (one or more `CommandMsg`, 128 B each, docs/ipc.md) | host → bridge |
 //!
 //! Control keys (`skywctl/…`) carry the start request (JSON with its own version
 //! field, so that a daemon of another version can answer with a clear refusal), the
@@ -627,12 +627,18 @@ mod tests {
         );
         let old = format!("skyw/3/{r}/cmds/b");
         assert_eq!(parse_key(&old, r), Err(Foreign::Version));
-        assert_eq!(parse_key(&format!("skyw/4/{r}/cmds"), r), Err(Foreign::Key));
         assert_eq!(
-            parse_key(&format!("skyw/4/{r}/cmd/1"), r),
+            parse_key(&format!("skyw/{PROTOCOL_VERSION}/{r}/cmds"), r),
             Err(Foreign::Key)
         );
-        assert_eq!(parse_key(&format!("skyw/4/{r}/x"), r), Err(Foreign::Key));
+        assert_eq!(
+            parse_key(&format!("skyw/{PROTOCOL_VERSION}/{r}/cmd/1"), r),
+            Err(Foreign::Key)
+        );
+        assert_eq!(
+            parse_key(&format!("skyw/{PROTOCOL_VERSION}/{r}/x"), r),
+            Err(Foreign::Key)
+        );
         let mut d = Dropped::default();
         d.add(Foreign::Run);
         d.add(Foreign::Run);

@@ -278,8 +278,8 @@ fn a_run_over_loopback_is_byte_identical_to_in_process() {
     use zenoh::Wait;
     for key in [
         format!("skyw/3/{run}/cmd/0"),
-        "skyw/4/skyw-1-00000000/cmd/0".to_string(),
-        format!("skyw/4/{run}/nonsense"),
+        "skyw/5/skyw-1-00000000/cmd/0".to_string(),
+        format!("skyw/5/{run}/nonsense"),
     ] {
         z.put(key, vec![0u8; 128]).wait().unwrap();
     }
