@@ -174,9 +174,8 @@ pub fn run_hooked(
             }
         }
         let t0 = Instant::now();
-        sim.prepare_estimates();
         let active: Vec<bool> = (0..n).map(|k| faults.computes(k)).collect();
-        let mut cmds = step_commands(&sim, &mut agents, &active, threads);
+        let mut cmds = step_commands(&mut sim, &mut agents, &active);
         for (k, c) in cmds.iter_mut().enumerate() {
             if c.is_some() && !faults.on_time(k) {
                 *c = None;
@@ -224,24 +223,18 @@ pub fn run_hooked(
 }
 
 /// This step's commands: each separated satellite whose agent is `active` gets its
-/// estimate (`Simulation::estimate_ref`, exactly what the world process publishes; call
-/// `Simulation::prepare_estimates` first) and answers, one task per agent.
+/// estimate (exactly what the world process publishes: the channel prepares the step,
+/// `Simulation::with_estimates`) and answers, one task per agent on `sim.threads`.
 pub fn step_commands(
-    sim: &Simulation,
+    sim: &mut Simulation,
     agents: &mut [Option<Controller>],
     active: &[bool],
-    threads: usize,
 ) -> Vec<Option<Command>> {
-    let one = |(i, a): (usize, &mut Option<Controller>)| -> Option<Command> {
+    sim.with_estimates(agents, |i, a, est| {
         let a = a.as_mut()?;
-        if !sim.in_swarm(i) || !active.get(i).copied().unwrap_or(true) {
+        if !active.get(i).copied().unwrap_or(true) {
             return None;
         }
-        Some(a.command(sim.estimate_ref(i)?))
-    };
-    if threads <= 1 {
-        return agents.iter_mut().enumerate().map(one).collect();
-    }
-    use rayon::prelude::*;
-    agents.par_iter_mut().enumerate().map(one).collect()
+        Some(a.command(est))
+    })
 }

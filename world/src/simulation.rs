@@ -319,11 +319,77 @@ impl Simulation {
         self.group_metrics(&alive);
     }
 
+    /// This step's estimates handed to the in-process agents: `f(i, &mut items[i],
+    /// estimate of i)` for every satellite in the swarm, on `self.threads` threads; the
+    /// channel has prepared the step afterwards ([`Simulation::prepare_estimates`]).
+    /// When the channel is perfect and no link fault was ever added
+    /// (`Channel::all_hear_all`: every live satellite hears every other one now, with
+    /// no latency), a receiver's estimate is its own packets of this step, so each is
+    /// made on the task that hands it over and the channel keeps the rows afterwards:
+    /// one parallel section per step instead of two with the channel's bookkeeping
+    /// between them (on two threads that fork–join and serial part cost the default
+    /// run ≈ 10 % of its loop, docs/links.md "Speed"). Otherwise the channel prepares
+    /// the step first and `f` gets [`Simulation::estimate_ref`]. The same estimates
+    /// either way (a test: `tests/tests/it/links.rs`).
+    pub fn with_estimates<A: Send, R: Send>(
+        &mut self,
+        items: &mut [A],
+        f: impl Fn(usize, &mut A, &Estimate) -> Option<R> + Sync,
+    ) -> Vec<Option<R>> {
+        use rayon::prelude::*;
+        let threads = self.threads;
+        if self.links.prepared == Some(self.step) || !self.links.all_hear_all() {
+            self.prepare_estimates();
+            let this = &*self;
+            let one = |(i, a): (usize, &mut A)| f(i, a, this.estimate_ref(i)?);
+            return if threads <= 1 {
+                items.iter_mut().enumerate().map(one).collect()
+            } else {
+                items.par_iter_mut().enumerate().map(one).collect()
+            };
+        }
+        let separated: Vec<bool> = (0..self.satellites()).map(|k| self.in_swarm(k)).collect();
+        let alive = self.links.alive(self.step, &separated, &self.fresh);
+        let pos = self.positions();
+        let (step, t) = (self.step, self.t());
+        let this = &*self;
+        let one = |(i, a): (usize, &mut A)| -> (Outgoing, Option<R>) {
+            let mut o = this.outgoing(i, &pos, &alive);
+            let Some(own) = o.own else {
+                return (o, None);
+            };
+            // As `Channel::step` makes it from this step's row.
+            let est = Estimate {
+                step,
+                t,
+                sat: i,
+                own,
+                peers: std::mem::take(&mut o.packets),
+            };
+            let r = f(i, a, &est);
+            o.packets = est.peers;
+            (o, r)
+        };
+        let (out, rs): (Vec<Outgoing>, Vec<Option<R>>) = if threads <= 1 {
+            items.iter_mut().enumerate().map(one).unzip()
+        } else {
+            items.par_iter_mut().enumerate().map(one).unzip()
+        };
+        self.links.step(step, t, &separated, &alive, out);
+        self.group_metrics(&alive);
+        rs
+    }
+
+    /// Each satellite's position while it is in the swarm (the link model's input).
+    fn positions(&self) -> Vec<Option<V3>> {
+        (0..self.satellites())
+            .map(|k| self.in_swarm(k).then_some(self.prop.bodies[k].state.r))
+            .collect()
+    }
+
     /// [`Simulation::outgoing`] of every satellite, on `self.threads` threads.
     pub fn outgoing_all(&self, alive: &[bool]) -> Vec<Outgoing> {
-        let pos: Vec<Option<V3>> = (0..self.satellites())
-            .map(|k| self.in_swarm(k).then_some(self.prop.bodies[k].state.r))
-            .collect();
+        let pos = self.positions();
         let one = |i: usize| self.outgoing(i, &pos, alive);
         let n = self.satellites();
         if self.threads <= 1 {

@@ -40,7 +40,7 @@ fn drive(
     while !sim.done() {
         sim.prepare_estimates();
         look(&sim, &mut agents);
-        let cmds = inprocess::step_commands(&sim, &mut agents, &vec![true; n], threads);
+        let cmds = inprocess::step_commands(&mut sim, &mut agents, &vec![true; n]);
         sim.step_with(&cmds);
     }
     sim.finish();
@@ -64,6 +64,89 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ *b as u64).wrapping_mul(0x0000_0100_0000_01b3)
     })
+}
+
+/// The in-process agents get each estimate on the task that makes it when the channel
+/// is perfect (`Simulation::with_estimates`); the world process prepares the whole step
+/// first and publishes `estimate_ref`. Both must hand over the same estimates, step
+/// after step — with navigation noise, a satellite whose agent dies (it stops being
+/// heard) and on two threads — and so give the same commands, link records and truth.
+#[test]
+fn estimates_made_where_they_are_used_are_the_prepared_ones() {
+    let s = ipm(&[
+        "sim.duration_h=3",
+        "navigation.position_sigma_m=5",
+        "navigation.velocity_sigma_mps=0.005",
+    ]);
+    assert!(s.links.is_perfect());
+    let new = |s: &Scenario| {
+        let mut sim = Simulation::new(s).expect("scenario");
+        sim.threads = 2;
+        let agents: Vec<Option<Controller>> = (0..sim.satellites())
+            .map(|k| Some(Controller::from_scenario(s, k, sim.pixels.clone())))
+            .collect();
+        (sim, agents)
+    };
+    let (mut a, mut agents_a) = new(&s);
+    let (mut b, mut agents_b) = new(&s);
+    let n = a.satellites();
+    let mut fused = 0;
+    while !a.done() {
+        if a.step == 40 {
+            // Agent 7 dies: from the next step nobody hears it.
+            agents_a[7] = None;
+            agents_b[7] = None;
+        }
+        // a: each estimate made and used on one task (nothing prepared yet at this step).
+        assert_ne!(a.links.prepared, Some(a.step));
+        let got = a.with_estimates(&mut agents_a, |_, ag, e| {
+            Some((e.clone(), ag.as_mut().map(|g| g.command(e))))
+        });
+        assert_eq!(a.links.prepared, Some(a.step));
+        fused += got.iter().flatten().count();
+        let (seen, cmds_a): (Vec<Option<Estimate>>, Vec<Option<Command>>) = got
+            .into_iter()
+            .map(|r| match r {
+                Some((e, c)) => (Some(e), c),
+                None => (None, None),
+            })
+            .unzip();
+        // What the channel keeps is what it handed over.
+        for (i, e) in seen.iter().enumerate() {
+            assert_eq!(e.as_ref(), a.estimate_ref(i), "step {} sat {i}", a.step);
+        }
+        // b: prepared first, then read.
+        b.prepare_estimates();
+        let prepared: Vec<Option<Estimate>> = (0..n).map(|i| b.estimate_of(i)).collect();
+        assert_eq!(seen, prepared, "step {}", a.step);
+        let cmds_b: Vec<Option<Command>> = agents_b
+            .iter_mut()
+            .enumerate()
+            .map(|(i, ag)| Some(ag.as_mut()?.command(b.estimate_ref(i)?)))
+            .collect();
+        assert_eq!(cmds_a, cmds_b, "step {}", a.step);
+        a.step_with(&cmds_a);
+        b.step_with(&cmds_b);
+    }
+    a.finish();
+    b.finish();
+    assert!(fused > 0);
+    let last = |sim: &Simulation| {
+        let r = sim.links.records.last().unwrap();
+        (
+            r.components,
+            r.largest,
+            r.heard_mean,
+            r.known_mean,
+            r.age_mean_s,
+        )
+    };
+    // Agent 7 unheard since step 41: 57 of 58 heard, the last one remembered until its
+    // peer timeout.
+    assert_eq!(last(&a), last(&b));
+    assert_eq!(last(&a).1, 57);
+    assert_eq!(a.links.records.len(), b.links.records.len());
+    assert!(a.truth == b.truth, "truth differs");
 }
 
 #[test]
