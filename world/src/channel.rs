@@ -64,6 +64,10 @@ pub struct LinkRecord {
 /// whether each tracks the other.
 pub type Edge = (usize, usize, bool);
 
+/// What one receiver has heard: each sender once, ascending, with the step its newest
+/// packet was measured at.
+pub type Known = Vec<(usize, u64)>;
+
 /// The channel's state across steps.
 #[derive(Clone, Debug)]
 pub struct Channel {
@@ -82,7 +86,7 @@ pub struct Channel {
     /// Agent i's estimate of the prepared step (None before separation).
     pub current: Vec<Option<Estimate>>,
     /// Per receiver: (sender, step its newest delivered state was measured), ascending.
-    known: Vec<Vec<(usize, u64)>>,
+    pub(crate) known: Vec<Known>,
     /// Component label of each node at the prepared step.
     pub labels: Vec<usize>,
     pub records: Vec<LinkRecord>,
@@ -207,6 +211,42 @@ impl Channel {
         alive: &[bool],
         out: Vec<Outgoing>,
     ) {
+        self.step_heard(step, t_s, separated, alive, out, None)
+    }
+
+    /// What receiver i knows after its row of this step (packets measured at step
+    /// `measured`): [`merge_newest`], then what is older than the peer timeout goes.
+    /// True when it knows exactly this step's row (nothing to expire, age 0).
+    pub(crate) fn hear_row(
+        &self,
+        known: &mut Vec<(usize, u64)>,
+        row: &[Peer],
+        measured: u64,
+        step: u64,
+    ) -> bool {
+        let fresh = merge_newest(known, row, measured) && measured == step;
+        if !fresh {
+            if let Some(a) = max_age_steps(self.timeout_s, self.step_s) {
+                if known.iter().any(|e| step - e.1.min(step) > a) {
+                    known.retain(|e| step - e.1.min(step) <= a);
+                }
+            }
+        }
+        fresh
+    }
+
+    /// [`Channel::step`]; with `heard = Some(fresh)` each receiver's row of this step
+    /// has already been merged into `known` on its own task ([`Channel::hear_row`]; only
+    /// when every row arrives at the step it is sent, [`Channel::all_hear_all`]).
+    pub(crate) fn step_heard(
+        &mut self,
+        step: u64,
+        t_s: f64,
+        separated: &[bool],
+        alive: &[bool],
+        out: Vec<Outgoing>,
+        heard: Option<Vec<bool>>,
+    ) {
         let n = separated.len();
         self.log_windows(step, t_s);
         let mut rec = LinkRecord {
@@ -244,23 +284,22 @@ impl Channel {
             row.retain(|p| !blocked_at(&self.windows, step, i, p.sat));
             rec.blocked += (before - row.len()) as u64;
         }
-        // What each satellite has heard so far.
-        let oldest = max_age_steps(self.timeout_s, self.step_s);
-        // Per receiver: whether everything it knows was measured at this step (it heard
-        // again exactly the senders it knew, with no latency): nothing to expire, age 0.
-        let mut fresh = vec![false; n];
-        for (i, row) in arriving.iter().enumerate() {
-            let k = &mut self.known[i];
-            fresh[i] = merge_newest(k, row, measured) && measured == step;
-            if fresh[i] {
-                continue;
+        // What each satellite has heard so far. Per receiver: whether everything it
+        // knows was measured at this step (it heard again exactly the senders it knew,
+        // with no latency): nothing to expire, age 0.
+        let fresh = match heard {
+            Some(f) => f,
+            None => {
+                let mut known = std::mem::take(&mut self.known);
+                let fresh = arriving
+                    .iter()
+                    .zip(known.iter_mut())
+                    .map(|(row, k)| self.hear_row(k, row, measured, step))
+                    .collect();
+                self.known = known;
+                fresh
             }
-            if let Some(a) = oldest {
-                if k.iter().any(|e| step - e.1.min(step) > a) {
-                    k.retain(|e| step - e.1.min(step) <= a);
-                }
-            }
-        }
+        };
         let heard: Vec<usize> = arriving.iter().map(Vec::len).collect();
         self.current = arriving
             .into_iter()
@@ -411,7 +450,7 @@ fn max_age_steps(timeout_s: f64, step_s: f64) -> Option<u64> {
 /// `row` is ascending (as the world builds it); any order is still merged correctly.
 /// Returns true when `row` held exactly the senders known (then every entry is now at
 /// step ≥ `sent`).
-fn merge_newest(known: &mut Vec<(usize, u64)>, row: &[Peer], sent: u64) -> bool {
+fn merge_newest(known: &mut Known, row: &[Peer], sent: u64) -> bool {
     // The common case first, in one pass: the same senders as before (then `row` is
     // ascending, as `known` is). The entries of a matching prefix are brought to `sent`
     // on the way, as either merge below would do for them.

@@ -352,30 +352,56 @@ impl Simulation {
         let alive = self.links.alive(self.step, &separated, &self.fresh);
         let pos = self.positions();
         let (step, t) = (self.step, self.t());
+        // What each receiver knows is kept on its task too (`Channel::hear_row`).
+        let mut known = std::mem::take(&mut self.links.known);
         let this = &*self;
-        let one = |(i, a): (usize, &mut A)| -> (Outgoing, Option<R>) {
+        let one = |(i, (a, k)): (usize, (&mut A, &mut crate::channel::Known))| {
             let mut o = this.outgoing(i, &pos, &alive);
-            let Some(own) = o.own else {
-                return (o, None);
+            let r = match o.own {
+                Some(own) => {
+                    // As `Channel::step` makes it from this step's row.
+                    let est = Estimate {
+                        step,
+                        t,
+                        sat: i,
+                        own,
+                        peers: std::mem::take(&mut o.packets),
+                    };
+                    let r = f(i, a, &est);
+                    o.packets = est.peers;
+                    r
+                }
+                None => None,
             };
-            // As `Channel::step` makes it from this step's row.
-            let est = Estimate {
-                step,
-                t,
-                sat: i,
-                own,
-                peers: std::mem::take(&mut o.packets),
-            };
-            let r = f(i, a, &est);
-            o.packets = est.peers;
-            (o, r)
+            let fresh = this.links.hear_row(k, &o.packets, step, step);
+            (o, r, fresh)
         };
-        let (out, rs): (Vec<Outgoing>, Vec<Option<R>>) = if threads <= 1 {
-            items.iter_mut().enumerate().map(one).unzip()
+        let done: Vec<(Outgoing, Option<R>, bool)> = if threads <= 1 {
+            items
+                .iter_mut()
+                .zip(known.iter_mut())
+                .enumerate()
+                .map(one)
+                .collect()
         } else {
-            items.par_iter_mut().enumerate().map(one).unzip()
+            items
+                .par_iter_mut()
+                .zip(known.par_iter_mut())
+                .enumerate()
+                .map(one)
+                .collect()
         };
-        self.links.step(step, t, &separated, &alive, out);
+        self.links.known = known;
+        let mut out = Vec::with_capacity(done.len());
+        let mut fresh = Vec::with_capacity(done.len());
+        let mut rs = Vec::with_capacity(done.len());
+        for (o, r, h) in done {
+            out.push(o);
+            rs.push(r);
+            fresh.push(h);
+        }
+        self.links
+            .step_heard(step, t, &separated, &alive, out, Some(fresh));
         self.group_metrics(&alive);
         rs
     }
