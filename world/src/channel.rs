@@ -219,7 +219,7 @@ impl Channel {
     /// True when it knows exactly this step's row (nothing to expire, age 0).
     pub(crate) fn hear_row(
         &self,
-        known: &mut Vec<(usize, u64)>,
+        known: &mut Known,
         row: &[Peer],
         measured: u64,
         step: u64,
