@@ -625,6 +625,11 @@ fn pump(
 
 /// The daemon in namespace b with private /dev/shm and /tmp.
 fn daemon_in(n: &Netns, port: u16) -> Proc {
+    assert!(
+        !Path::new(RELAY).starts_with("/tmp"),
+        "{RELAY} is under /tmp, which the daemon's side mounts privately (empty): \
+         build the project outside /tmp to run the namespace tests"
+    );
     let mut c = Command::new("ip");
     c.args(["netns", "exec", &n.b, "unshare", "--mount", "sh", "-c"])
         .arg(format!(
