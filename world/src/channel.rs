@@ -200,20 +200,6 @@ impl Channel {
         }
     }
 
-    /// Takes this step's outgoing packets (one [`Outgoing`] per satellite), delivers
-    /// what arrives now, and records the metrics; `alive` as from [`Channel::alive`].
-    /// Returns the estimates of this step in [`Channel::current`].
-    pub fn step(
-        &mut self,
-        step: u64,
-        t_s: f64,
-        separated: &[bool],
-        alive: &[bool],
-        out: Vec<Outgoing>,
-    ) {
-        self.step_heard(step, t_s, separated, alive, out, None)
-    }
-
     /// What receiver i knows after its row of this step (packets measured at step
     /// `measured`): [`merge_newest`], then what is older than the peer timeout goes.
     /// True when it knows exactly this step's row (nothing to expire, age 0).
@@ -235,10 +221,13 @@ impl Channel {
         fresh
     }
 
-    /// [`Channel::step`]; with `heard = Some(fresh)` each receiver's row of this step
-    /// has already been merged into `known` on its own task ([`Channel::hear_row`]; only
-    /// when every row arrives at the step it is sent, [`Channel::all_hear_all`]).
-    pub(crate) fn step_heard(
+    /// Takes this step's outgoing packets (one [`Outgoing`] per satellite), delivers
+    /// what arrives now, and records the metrics; `alive` as from [`Channel::alive`].
+    /// Returns the estimates of this step in [`Channel::current`]. With `heard =
+    /// Some(fresh)` each receiver's row of this step has already been merged into
+    /// `known` on its own task ([`Channel::hear_row`]; only when every row arrives at
+    /// the step it is sent, [`Channel::all_hear_all`]); with None it is merged here.
+    pub fn step(
         &mut self,
         step: u64,
         t_s: f64,

@@ -310,12 +310,10 @@ impl Simulation {
         if self.links.prepared == Some(self.step) {
             return;
         }
-        // Satellites that left the swarm neither send nor receive.
-        let separated: Vec<bool> = (0..self.satellites()).map(|k| self.in_swarm(k)).collect();
-        let alive = self.links.alive(self.step, &separated, &self.fresh);
+        let (separated, alive) = self.senders();
         let out = self.outgoing_all(&alive);
         let (step, t) = (self.step, self.t());
-        self.links.step(step, t, &separated, &alive, out);
+        self.links.step(step, t, &separated, &alive, out, None);
         self.group_metrics(&alive);
     }
 
@@ -348,8 +346,7 @@ impl Simulation {
                 items.par_iter_mut().enumerate().map(one).collect()
             };
         }
-        let separated: Vec<bool> = (0..self.satellites()).map(|k| self.in_swarm(k)).collect();
-        let alive = self.links.alive(self.step, &separated, &self.fresh);
+        let (separated, alive) = self.senders();
         let pos = self.positions();
         let (step, t) = (self.step, self.t());
         // What each receiver knows is kept on its task too (`Channel::hear_row`).
@@ -401,9 +398,17 @@ impl Simulation {
             fresh.push(h);
         }
         self.links
-            .step_heard(step, t, &separated, &alive, out, Some(fresh));
+            .step(step, t, &separated, &alive, out, Some(fresh));
         self.group_metrics(&alive);
         rs
+    }
+
+    /// Which satellites are in the swarm (those that left neither send nor receive)
+    /// and which of them are heard at this step ([`Channel::alive`]).
+    fn senders(&self) -> (Vec<bool>, Vec<bool>) {
+        let separated: Vec<bool> = (0..self.satellites()).map(|k| self.in_swarm(k)).collect();
+        let alive = self.links.alive(self.step, &separated, &self.fresh);
+        (separated, alive)
     }
 
     /// Each satellite's position while it is in the swarm (the link model's input).
