@@ -4,6 +4,7 @@
 //! (eq. 22 or the nearest reachable force) and the sail attitude.
 
 pub mod arcs;
+pub mod build_cost;
 pub mod checks;
 pub mod client;
 pub mod controller;

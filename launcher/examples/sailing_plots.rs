@@ -187,6 +187,217 @@ struct FrontRow {
 /// `front OUT_DIR`: every controller and setting tried, run in parallel, as
 /// `sailing_front.png` (time to image against altitude lost, floors and the continuous
 /// prediction as lines) and a markdown table on stdout.
+/// What the arc law alone can do for a scenario's image, orbit and air
+/// (`agent::build_cost`): a lower bound on the altitude of any run of the phased scheme
+/// with the uniform launch (docs/sailing.md, "How far the law itself is from 85 km").
+struct LawBound {
+    name: String,
+    /// The build's quantile, its amplitude there, and the amplitude to build, m.
+    quantile: f64,
+    amp_q_m: f64,
+    amp_m: f64,
+    build_tol_m: f64,
+    /// The swarm's mean radius over the first orbit (m) and k there (m/s²).
+    a0_m: f64,
+    k0: f64,
+    /// (price, 2D/E, build h, altitude km of the law alone, then the same with the
+    /// in-plane ellipse made alongside) at constant prices.
+    rows: Vec<(f64, f64, f64, f64, f64, f64)>,
+    /// With the in-plane ellipse: the scenario's price, build h and km; the best
+    /// schedule π0 → π1 (f^γ) no slower, its km.
+    at: (f64, f64, f64),
+    schedule: (f64, f64, f64, f64),
+    /// The in-plane ellipse of the quantile's pixel, km of altitude.
+    inplane_km: f64,
+}
+
+/// Prices of the bound's table (and of its curve on the front).
+const BOUND_PRICES: [f64; 11] = [
+    0.10, 0.11, 0.12, 0.125, 0.13, 0.135, 0.14, 0.145, 0.15, 0.155, 0.16,
+];
+
+fn law_bound(path: &str, sets: &[String]) -> LawBound {
+    use agent::arcs::ArcTable;
+    use agent::build_cost::{build_cost, Build};
+    use model::aero::AeroCoeffs;
+    use model::V3;
+    let s = Scenario::from_file(std::path::Path::new(path), sets).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(&s).expect("scenario");
+    let table = ArcTable::new(&AeroCoeffs {
+        epsilon: s.satellite.epsilon,
+        eta: s.satellite.eta,
+    });
+    let sc = &s.control.sailing;
+    // Amplitudes to build: each pixel's distance from the image centre (the uniform
+    // launch starts every satellite at the carrier's out-of-plane state).
+    let px = &sim.pixels;
+    let n = px.len() as f64;
+    let (cx, cy) = px
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p[0] / n, a.1 + p[1] / n));
+    let mut amps: Vec<f64> = px.iter().map(|p| (p[0] - cx).hypot(p[1] - cy)).collect();
+    amps.sort_by(f64::total_cmp);
+    let q = sc.build_quantile.clamp(0.0, 1.0) * (amps.len() - 1) as f64;
+    let (lo, hi) = (q.floor() as usize, q.ceil() as usize);
+    let amp_q = amps[lo] + (amps[hi] - amps[lo]) * (q - lo as f64);
+    let amp = (amp_q - sc.build_tol_m).max(0.0);
+    // Orbit-mean authority k(a) = <ρ |v_air|²> S/m over a circular orbit of radius a in
+    // the scenario's plane, at mid-run (the Sun's position and the day of the year).
+    let df = s.density_field();
+    let slow = df.slow_terms(0.5 * s.sim.duration_h * 3600.0);
+    let (inc, raan) = (
+        s.orbit.inclination_deg.to_radians(),
+        s.orbit.raan_deg.to_radians(),
+    );
+    let mu = s.earth.mu;
+    let rot = s
+        .earth
+        .rotating_atmosphere
+        .then_some(s.earth.rotation_rad_s);
+    let aom = s.satellite.sail_area_m2 / s.satellite.mass_kg;
+    let authority = |a: f64| {
+        let m = 72;
+        let vc = (mu / a).sqrt();
+        (0..m)
+            .map(|i| {
+                let u = (i as f64 + 0.5) / m as f64 * std::f64::consts::TAU;
+                let (su, cu, si, ci, so, co) = (
+                    u.sin(),
+                    u.cos(),
+                    inc.sin(),
+                    inc.cos(),
+                    raan.sin(),
+                    raan.cos(),
+                );
+                let r = a * V3::new(cu * co - su * ci * so, cu * so + su * ci * co, su * si);
+                let v = vc * V3::new(-su * co - cu * ci * so, -su * so + cu * ci * co, cu * si);
+                let va = match rot {
+                    Some(w) => v - V3::new(-w * r.y, w * r.x, 0.0),
+                    None => v,
+                };
+                df.density(&slow, &r) * va.norm_squared() * aom
+            })
+            .sum::<f64>()
+            / m as f64
+    };
+    let omega = |a: f64| (mu / (a * a * a)).sqrt();
+    // The start: the swarm's mean radius over the first orbit, sails edge-on (the
+    // osculating circular orbit of the carrier is not the mean one under J2).
+    let orbit_steps = (std::f64::consts::TAU / sim.clock.omega0 / s.sim.step_s).ceil() as u64;
+    let idle = vec![None; sim.satellites()];
+    for _ in 0..orbit_steps {
+        sim.step_with(&idle);
+    }
+    let a0 = sim.truth.iter().map(|(_, _, c)| c.r.norm()).sum::<f64>() / sim.truth.len() as f64;
+    // The in-plane part: a pixel at distance A from the centre moves on a circle in the
+    // sky, so its in-plane reference is the HCW ellipse of radial amplitude A/2. A
+    // tangential Δv makes radial amplitude 2Δv/n and costs 2Δv/n of semimajor axis
+    // (Gauss), so drag alone — the arcs are a quarter orbit from where it is needed —
+    // spends A/2 of altitude on it, made alongside the out-of-plane amplitude.
+    let inplane = amp_q / 2.0;
+    let extra = if amp > 0.0 { inplane / amp } else { 0.0 };
+    let build = |parts: usize, extra: f64| Build {
+        amplitude_m: amp,
+        parts,
+        a0,
+        extra,
+    };
+    let cost = |parts: usize, f: &dyn Fn(f64) -> f64| {
+        build_cost(&table, &build(parts, extra), f, authority, omega)
+    };
+    let law_only =
+        |f: &dyn Fn(f64) -> f64| build_cost(&table, &build(400, 0.0), f, authority, omega);
+    let rows = BOUND_PRICES
+        .iter()
+        .map(|&p| {
+            let (d, e) = table.means(p);
+            let (c, l) = (cost(400, &|_| p), law_only(&|_| p));
+            (
+                p,
+                2.0 * d / e,
+                l.time_s / 3600.0,
+                l.altitude_lost_m / 1e3,
+                c.time_s / 3600.0,
+                c.altitude_lost_m / 1e3,
+            )
+        })
+        .collect();
+    // The best schedule π(f) = π0 + (π1 − π0) f^γ no slower than the scenario's price:
+    // searched with 100 parts (the midpoint rule's error is O(1/n²)), evaluated with 400.
+    let at = sc.price;
+    let reference = cost(400, &|_| at);
+    let limit = cost(100, &|_| at).time_s;
+    let found = (0..=40)
+        .into_par_iter()
+        .flat_map_iter(|i0| {
+            (0..=40).flat_map(move |i1| [0.5, 1.0, 2.0, 3.0].map(move |g| (i0, i1, g)))
+        })
+        .filter_map(|(i0, i1, g)| {
+            let p0 = 0.06 + 0.0025 * i0 as f64;
+            let p1 = (0.06 + 0.0025 * i1 as f64).min(table.best_ld - 1e-3);
+            let c = cost(100, &|f: f64| p0 + (p1 - p0) * f.powf(g));
+            (c.time_s <= limit).then_some((c.altitude_lost_m, p0, p1, g))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    let schedule = found.map_or(
+        (at, at, 1.0, reference.altitude_lost_m / 1e3),
+        |(_, p0, p1, g)| {
+            let c = cost(400, &|f: f64| p0 + (p1 - p0) * f.powf(g));
+            (p0, p1, g, c.altitude_lost_m / 1e3)
+        },
+    );
+    LawBound {
+        name: s.name.clone(),
+        quantile: sc.build_quantile,
+        amp_q_m: amp_q,
+        amp_m: amp,
+        build_tol_m: sc.build_tol_m,
+        a0_m: a0,
+        k0: authority(a0),
+        rows,
+        at: (
+            at,
+            reference.time_s / 3600.0,
+            reference.altitude_lost_m / 1e3,
+        ),
+        schedule,
+        inplane_km: inplane / 1e3,
+    }
+}
+
+/// `budget SCENARIO [KEY=VALUE…]`: prints [`law_bound`] as markdown.
+fn budget(path: &str, sets: &[String]) {
+    let b = law_bound(path, sets);
+    println!(
+        "{}: amplitude to build {:.0} m ({:.0}th percentile {:.0} m − build_tol_m {:.0} m); mean radius {:.1} km, k there {:.3e} m/s²",
+        b.name,
+        b.amp_m,
+        100.0 * b.quantile,
+        b.amp_q_m,
+        b.build_tol_m,
+        b.a0_m / 1e3,
+        b.k0
+    );
+    println!("| price | 2D/E km per km | law alone: build h | km | with the in-plane ellipse: build h | km |\n|---|---|---|---|---|---|");
+    for (p, c, h, km, hi, kmi) in &b.rows {
+        println!("| {p} | {c:.2} | {h:.2} | {km:.1} | {hi:.2} | {kmi:.1} |");
+    }
+    let (p0, p1, g, km) = b.schedule;
+    println!(
+        "with the in-plane ellipse, price {}: {:.2} h, {:.2} km; best schedule in {:.2} h: π {p0:.4} → {p1:.4} (f^{g}) for {km:.2} km ({:+.2} km)",
+        b.at.0,
+        b.at.1,
+        b.at.2,
+        b.at.1,
+        km - b.at.2
+    );
+    println!(
+        "in-plane ellipse of the {:.0}th-percentile pixel: {:.2} km of altitude (A/2)",
+        100.0 * b.quantile,
+        b.inplane_km
+    );
+}
+
 fn front(out: &std::path::Path) {
     let b350 = "scenarios/ipm-350km-best.toml";
     let f350 = "scenarios/ipm-350km-floor.toml";
@@ -522,7 +733,13 @@ fn front(out: &std::path::Path) {
     let points: Vec<TradePoint> = done.into_iter().map(|d| d.0).collect();
     let png = out.join("sailing_front.png");
     let root = BitMapBackend::new(&png, (1000, 640)).into_drawing_area();
-    draw_front(&root, &points).expect("plot");
+    // The law's own bound for the uniform launch at 350 km, with the in-plane ellipse.
+    let bound = law_bound(
+        "scenarios/ipm-350km-floor.toml",
+        &["launch.plan=uniform".into()],
+    );
+    let curve: Vec<(f64, f64)> = bound.rows.iter().map(|r| (r.5, r.4)).collect();
+    draw_front(&root, &points, &curve).expect("plot");
     root.present().expect("png");
     eprintln!("wrote {}", png.display());
 }
@@ -532,6 +749,7 @@ fn front(out: &std::path::Path) {
 fn draw_front<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     points: &[TradePoint],
+    bound: &[(f64, f64)],
 ) -> Result<(), String> {
     let er = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(er)?;
@@ -624,6 +842,20 @@ fn draw_front<DB: DrawingBackend>(
                 });
         }
     }
+    // Build time against altitude of the arc law alone plus the in-plane ellipse, at
+    // constant prices (`budget`): no uniform-launch run can lie left of it.
+    let bcol = RGBColor(60, 60, 60);
+    let inside: Vec<(f64, f64)> = bound.iter().copied().filter(|p| p.1 <= top).collect();
+    ch.draw_series(LineSeries::new(inside.clone(), bcol.stroke_width(2)))
+        .map_err(er)?
+        .label("bound, uniform 350 km: arc law + in-plane ellipse (build time)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], bcol.stroke_width(2)));
+    ch.draw_series(
+        inside
+            .iter()
+            .map(|&c| Cross::new(c, 4, bcol.stroke_width(2))),
+    )
+    .map_err(er)?;
     ch.draw_series(LineSeries::new(
         vec![(x0, 40.0), (x1, 40.0)],
         RGBColor(150, 150, 150),
@@ -733,6 +965,10 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.first().map(String::as_str) == Some("probe") && args.len() >= 2 {
         probe(&args[1], &args[2..]);
+        return;
+    }
+    if args.first().map(String::as_str) == Some("budget") && args.len() >= 2 {
+        budget(&args[1], &args[2..]);
         return;
     }
     if args.first().map(String::as_str) == Some("front") {
