@@ -680,6 +680,26 @@ fn front(out: &std::path::Path) {
             "350 km phased + radial tilt / damp, seeded",
             w(&["control.sailing.radial_damp=true"]),
         ),
+        // The arcs skewed by a small in-plane price (docs/sailing.md, "How far the law
+        // itself is from 85 km").
+        (
+            "seeded",
+            "350 km phased + arcs skewed (trim_weight)",
+            w(&["control.sailing.trim_weight=0.002"]),
+        ),
+        (
+            "seeded",
+            "350 km phased + arcs skewed (trim_weight)",
+            w(&["control.sailing.trim_weight=0.01"]),
+        ),
+        (
+            "uniform",
+            "350 km phased + arcs skewed (trim_weight)",
+            tilt("0.3", "0.02", "0.13", "0.1", true)
+                .into_iter()
+                .chain(w(&["control.sailing.trim_weight=0.002"]))
+                .collect(),
+        ),
     ] {
         let mut v = vec![format!("launch.plan={launch}")];
         v.extend(sets);
@@ -733,12 +753,13 @@ fn front(out: &std::path::Path) {
     let points: Vec<TradePoint> = done.into_iter().map(|d| d.0).collect();
     let png = out.join("sailing_front.png");
     let root = BitMapBackend::new(&png, (1000, 640)).into_drawing_area();
-    // The law's own bound for the uniform launch at 350 km, with the in-plane ellipse.
+    // The law's own bound for the uniform launch at 350 km (the in-plane ellipse can be
+    // had from skewed arcs at second-order cost, so it is not part of the bound).
     let bound = law_bound(
         "scenarios/ipm-350km-floor.toml",
         &["launch.plan=uniform".into()],
     );
-    let curve: Vec<(f64, f64)> = bound.rows.iter().map(|r| (r.5, r.4)).collect();
+    let curve: Vec<(f64, f64)> = bound.rows.iter().map(|r| (r.3, r.2)).collect();
     draw_front(&root, &points, &curve).expect("plot");
     root.present().expect("png");
     eprintln!("wrote {}", png.display());
@@ -842,13 +863,13 @@ fn draw_front<DB: DrawingBackend>(
                 });
         }
     }
-    // Build time against altitude of the arc law alone plus the in-plane ellipse, at
-    // constant prices (`budget`): no uniform-launch run can lie left of it.
+    // Build time against altitude of the arc law alone at constant prices (`budget`): no
+    // uniform-launch run can lie left of it.
     let bcol = RGBColor(60, 60, 60);
     let inside: Vec<(f64, f64)> = bound.iter().copied().filter(|p| p.1 <= top).collect();
     ch.draw_series(LineSeries::new(inside.clone(), bcol.stroke_width(2)))
         .map_err(er)?
-        .label("bound, uniform 350 km: arc law + in-plane ellipse (build time)")
+        .label("bound, uniform 350 km: the arc law alone (build time)")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], bcol.stroke_width(2)));
     ch.draw_series(
         inside
@@ -901,6 +922,7 @@ fn draw_front<DB: DrawingBackend>(
         RGBColor(0, 120, 110),
         RGBColor(255, 170, 0),
         RGBColor(90, 60, 200),
+        RGBColor(128, 0, 0),
     ];
     let mut groups: Vec<&str> = Vec::new();
     for p in points {
