@@ -315,15 +315,18 @@ fn run_in(
     if let Some(r) = sim.records.last() {
         p.finish(sim.step, sim.n_steps, &Headline::of(r, sim.satellites()));
     }
-    let wall = t0.elapsed().as_secs_f64();
+    // `loop_s`: the run itself; `wall_s` (set below, once the run directory's tables are
+    // written) spans what the processes mode's does: the run and its tables.
+    let loop_s = t0.elapsed().as_secs_f64();
     let mut summary = rundir::summary(
         &sim,
         "in-process",
-        wall,
+        loop_s,
         Value::Null,
         0,
         Value::Array(vec![]),
     );
+    summary["loop_s"] = serde_json::json!(loop_s);
     info.add_to_summary(&mut summary);
     let late = info.faults.not_reached();
     if late > 0 {
@@ -341,8 +344,13 @@ fn run_in(
             f["result"].as_str().unwrap_or("?")
         ));
     }
-    p.line(&done_line(&summary, wall, ""));
     rundir::write_all(&dir, &sim, &summary, &p.log)?;
+    let wall = t0.elapsed().as_secs_f64();
+    summary["wall_s"] = serde_json::json!(wall);
+    rundir::write_summary(&dir, &summary)?;
+    let done = done_line(&summary, wall, "");
+    p.line(&done);
+    rundir::append_file(&dir.join("run.log"), &format!("{done}\n"))?;
     report(&dir)?;
     Ok(dir)
 }

@@ -133,6 +133,23 @@ pub fn write_file(path: &Path, text: impl AsRef<[u8]>) -> Result<(), String> {
     write_with(path, |w| w.write_all(text.as_ref()))
 }
 
+/// `summary.json` of a run directory (pretty-printed), e.g. again once `wall_s` is known.
+pub fn write_summary(dir: &Path, summary: &Value) -> Result<(), String> {
+    let pretty = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+    write(&dir.join("summary.json"), &(pretty + "\n"))
+}
+
+/// Appends `text` to the file at `path` (created if missing).
+pub fn append_file(path: &Path, text: &str) -> Result<(), String> {
+    use std::io::Write as _;
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
 fn write(path: &Path, text: &str) -> Result<(), String> {
     write_file(path, text)
 }
@@ -534,8 +551,7 @@ pub fn write_all(dir: &Path, sim: &Simulation, summary: &Value, log: &str) -> Re
     if sim.links.keep_edges {
         write(&dir.join("links_edges.csv"), &edge_rows(sim))?;
     }
-    let pretty = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
-    write(&dir.join("summary.json"), &(pretty + "\n"))?;
+    write_summary(dir, summary)?;
     let bad = non_finite(summary);
     if bad.is_empty() {
         write(&dir.join("run.log"), log)
