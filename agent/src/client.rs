@@ -22,8 +22,9 @@
 //! commanding stops being heard and is forgotten after `control.peer_timeout_s`
 //! ([`crate::peers`]).
 //!
-//! Signals: iceoryx2's handler catches SIGTERM, SIGINT, SIGQUIT, SIGABRT, SIGUSR1,
-//! SIGPROF and SIGVTALRM; the agent then leaves cleanly (its node's files go) and ends
+//! Signals: the agent's handler ([`crate::signals`], the same signals as iceoryx2's,
+//! checked with one relaxed load per step) catches SIGTERM, SIGINT, SIGQUIT, SIGABRT,
+//! SIGUSR1, SIGPROF and SIGVTALRM; the agent then leaves cleanly (its node's files go) and ends
 //! by the same signal again ([`AgentEnd::Signal`]), so that the launcher sees, records
 //! and can restart an agent ended by anyone's signal exactly like one that was killed.
 //! SIGCONT (after a SIGSTOP) and the other caught signals only interrupt a wait.
@@ -36,7 +37,6 @@
 use crate::checks::{worth_logging, EstReject, Got, Inbox};
 use crate::Controller;
 use iceoryx2::prelude::*;
-use iceoryx2_bb_posix::signal::{NonFatalFetchableSignal, SignalHandler};
 use msgs::ipc::{self, CommandMsg, RunId, AGENT_IDLE_CHECK, AGENT_START_TIMEOUT, EV_HELLO};
 use msgs::scenario::FaultAction;
 use msgs::wait::Wait;
@@ -81,25 +81,12 @@ pub enum AgentEnd {
     LeftSwarm(u64),
 }
 
-/// The signal number of a caught signal that should end the agent (their default
-/// action is to terminate), None for those that only interrupt a wait.
-pub fn ending_signal(s: NonFatalFetchableSignal) -> Option<i32> {
-    use NonFatalFetchableSignal as S;
-    match s {
-        S::Terminate => Some(libc::SIGTERM),
-        S::Interrupt => Some(libc::SIGINT),
-        S::TerminalQuit => Some(libc::SIGQUIT),
-        S::Abort => Some(libc::SIGABRT),
-        S::UserDefined1 => Some(libc::SIGUSR1),
-        S::ProfilingTimerExpired => Some(libc::SIGPROF),
-        S::VirtualTimerExpired => Some(libc::SIGVTALRM),
-        _ => None,
-    }
-}
+pub use crate::signals::ending_signal;
 
-/// A signal caught since the last call that should end the agent.
+/// A signal caught since the last call that should end the agent: one relaxed load
+/// ([`crate::signals`]).
 fn caught_signal() -> Option<i32> {
-    SignalHandler::last_signal().and_then(ending_signal)
+    crate::signals::take_ending()
 }
 
 /// How many kinds of corruption [`bad_command`] cycles through.
@@ -259,9 +246,11 @@ impl Outside {
 
 /// Runs one agent until the run ends.
 pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
-    // iceoryx2's signal handler first (its first use installs it): a SIGTERM while the
-    // ports are being made is caught, and the agent leaves cleanly at the check below,
-    // instead of dying by the default action with its files left behind.
+    // The signal handler first (iceoryx2's, then the agent's own over it,
+    // `crate::signals`): a SIGTERM while the ports are being made is caught, and the
+    // agent leaves cleanly at the check below, instead of dying by the default action
+    // with its files left behind.
+    crate::signals::install()?;
     if let Some(sig) = caught_signal() {
         return Ok(AgentEnd::Signal(sig));
     }
@@ -314,8 +303,8 @@ pub fn run(a: &AgentArgs) -> Result<AgentEnd, String> {
     let publ = ipc::commands_publisher(&cmd, &name)?;
     let notifier = ipc::notifier(&cmd_ev, &name)?;
     let mut world_est: Option<u128> = None;
-    // A signal caught while the ports were made (SIGTERM, SIGINT, …: iceoryx2's
-    // handler, installed at the start) is not lost.
+    // A signal caught while the ports were made (SIGTERM, SIGINT, …: the handler
+    // installed at the start) is not lost.
     if let Some(sig) = caught_signal() {
         return Ok(AgentEnd::Signal(sig));
     }

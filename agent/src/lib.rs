@@ -12,5 +12,6 @@ pub mod noop;
 pub mod peers;
 pub mod sailing;
 pub mod show;
+pub mod signals;
 
 pub use controller::Controller;

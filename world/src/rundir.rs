@@ -370,18 +370,36 @@ fn with_link_faults(mut summary: Value, link_log: &[Value]) -> Value {
 /// Writes `truth.csv`: t_s,sat,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps, one row per separated
 /// satellite per control step, shortest round-trip decimal form.
 pub fn write_truth(path: &Path, truth: &[(f64, usize, Cartesian)]) -> Result<(), String> {
+    use rayon::prelude::*;
+    use std::fmt::Write as _;
+    // Formatting the numbers is nearly all of the cost (≈ 0.14 s for the 139 200 rows
+    // of the 40 h «ИПМ» run): blocks of rows are formatted on the current rayon pool's
+    // threads, then written in order, so the bytes are those of one sequential pass.
+    let blocks: Vec<String> = truth
+        .par_chunks(TRUTH_BLOCK)
+        .map(|rows| {
+            let mut out = String::with_capacity(rows.len() * 128);
+            for (t, k, s) in rows {
+                let _ = writeln!(
+                    out,
+                    "{t},{k},{},{},{},{},{},{}",
+                    s.r.x, s.r.y, s.r.z, s.v.x, s.v.y, s.v.z
+                );
+            }
+            out
+        })
+        .collect();
     write_with(path, |w| {
         writeln!(w, "t_s,sat,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps")?;
-        for (t, k, s) in truth {
-            writeln!(
-                w,
-                "{t},{k},{},{},{},{},{},{}",
-                s.r.x, s.r.y, s.r.z, s.v.x, s.v.y, s.v.z
-            )?;
+        for b in &blocks {
+            w.write_all(b.as_bytes())?;
         }
         Ok(())
     })
 }
+
+/// Rows of truth.csv formatted as one block by [`write_truth`].
+const TRUTH_BLOCK: usize = 4096;
 
 fn write_steps(path: &Path, sim: &Simulation) -> Result<(), String> {
     let mut out = String::from(
@@ -466,11 +484,12 @@ fn image_rows(sim: &Simulation, times: &[f64], with_t: bool) -> String {
     } else {
         "sat,x_m,y_m,z_m,dx_m,dy_m,dz_m,live,psi_rad\n"
     });
+    // The truth is recorded step by step, so its times never decrease: each time's rows
+    // are then one range, found by bisection (a scan of the whole truth per time, as
+    // for any other order, took ≈ 0.08 s for the 241 frames of a 40 h run).
+    let sorted = sim.truth.windows(2).all(|w| w[0].0 <= w[1].0);
     for &t in times {
-        let states: Vec<(usize, Cartesian)> = sim
-            .truth
-            .iter()
-            .filter(|(tt, _, _)| *tt == t)
+        let states: Vec<(usize, Cartesian)> = rows_at(&sim.truth, t, sorted)
             .map(|(_, k, s)| (*k, *s))
             .collect();
         if states.is_empty() {
@@ -496,6 +515,23 @@ fn image_rows(sim: &Simulation, times: &[f64], with_t: bool) -> String {
     out
 }
 
+/// The rows of `truth` at time `t`, in their order: by bisection when `sorted` (the
+/// times never decrease), else by a scan of all of them.
+fn rows_at(
+    truth: &[(f64, usize, Cartesian)],
+    t: f64,
+    sorted: bool,
+) -> impl Iterator<Item = &(f64, usize, Cartesian)> {
+    let rows = if sorted {
+        let a = truth.partition_point(|r| r.0 < t);
+        let b = a + truth[a..].partition_point(|r| r.0 <= t);
+        &truth[a..b]
+    } else {
+        truth
+    };
+    rows.iter().filter(move |r| r.0 == t)
+}
+
 /// The communication graph every whole hour and at the last step: rows
 /// `t_s,a,b,mutual` (a < b; mutual = 1 when each tracks the other, 0 when one does).
 fn edge_rows(sim: &Simulation) -> String {
@@ -511,7 +547,31 @@ fn edge_rows(sim: &Simulation) -> String {
 /// Writes the whole run directory (plots are drawn by `report`).
 pub fn write_all(dir: &Path, sim: &Simulation, summary: &Value, log: &str) -> Result<(), String> {
     write(&dir.join("scenario.toml"), &sim.scenario.to_toml())?;
-    write_truth(&dir.join("truth.csv"), &sim.truth)?;
+    // truth.csv (itself written in parallel blocks) beside the other tables, on the
+    // current rayon pool.
+    let (truth, rest) = rayon::join(
+        || write_truth(&dir.join("truth.csv"), &sim.truth),
+        || write_tables(dir, sim),
+    );
+    truth?;
+    rest?;
+    let pretty = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+    write(&dir.join("summary.json"), &(pretty + "\n"))?;
+    let bad = non_finite(summary);
+    if bad.is_empty() {
+        write(&dir.join("run.log"), log)
+    } else {
+        let line = format!(
+            "warning: summary.json has values that are not numbers (written as strings, never as null): {}\n",
+            bad.join(", ")
+        );
+        eprint!("{line}");
+        write(&dir.join("run.log"), &format!("{log}{line}"))
+    }
+}
+
+/// The run directory's tables other than truth.csv (steps, images, show, links).
+fn write_tables(dir: &Path, sim: &Simulation) -> Result<(), String> {
     write_steps(&dir.join("steps.csv"), sim)?;
     let t_last = sim.records.last().map(|r| r.t_s).unwrap_or(0.0);
     write(
@@ -534,19 +594,7 @@ pub fn write_all(dir: &Path, sim: &Simulation, summary: &Value, log: &str) -> Re
     if sim.links.keep_edges {
         write(&dir.join("links_edges.csv"), &edge_rows(sim))?;
     }
-    let pretty = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
-    write(&dir.join("summary.json"), &(pretty + "\n"))?;
-    let bad = non_finite(summary);
-    if bad.is_empty() {
-        write(&dir.join("run.log"), log)
-    } else {
-        let line = format!(
-            "warning: summary.json has values that are not numbers (written as strings, never as null): {}\n",
-            bad.join(", ")
-        );
-        eprint!("{line}");
-        write(&dir.join("run.log"), &format!("{log}{line}"))
-    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -657,6 +705,56 @@ mod tests {
     }
 
     use model::V3 as V3n;
+
+    fn row(t: f64, k: usize, x: f64) -> (f64, usize, Cartesian) {
+        let r = V3n::new(7e6 + x, -x / 3.0, 1e-3 * x);
+        (t, k, Cartesian::new(r, V3n::new(x.sin(), 7.5e3, -0.1 * x)))
+    }
+
+    #[test]
+    fn truth_csv_holds_every_row_in_order_across_the_parallel_blocks() {
+        let d = tmp("truth-blocks");
+        fs::create_dir_all(&d).unwrap();
+        let path = d.join("truth.csv");
+        // Several blocks of TRUTH_BLOCK rows and a partial one, all rows distinct.
+        let rows: Vec<_> = (0..3 * TRUTH_BLOCK + 17)
+            .map(|i| row((i / 7) as f64 * 60.0, i % 7, i as f64 * 0.37))
+            .collect();
+        write_truth(&path, &rows).unwrap();
+        let mut want = String::from("t_s,sat,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps\n");
+        for (t, k, s) in &rows {
+            want += &format!(
+                "{t},{k},{},{},{},{},{},{}\n",
+                s.r.x, s.r.y, s.r.z, s.v.x, s.v.y, s.v.z
+            );
+        }
+        assert!(
+            fs::read_to_string(&path).unwrap() == want,
+            "truth.csv differs"
+        );
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn the_rows_at_a_time_are_found_alike_by_bisection_and_by_a_scan() {
+        // Recorded step by step: several rows per time, times never decreasing.
+        let rows: Vec<_> = (0..200)
+            .map(|i| row((i / 5) as f64 * 30.0, (i * 3) % 5, i as f64))
+            .collect();
+        let scan = |t: f64| -> Vec<_> { rows.iter().filter(|r| r.0 == t).collect() };
+        for t in [0.0, 30.0, 600.0, 1170.0, 15.0, -1.0, 1e9] {
+            let got: Vec<_> = rows_at(&rows, t, true).collect();
+            assert_eq!(got, scan(t), "t = {t}");
+            assert_eq!(rows_at(&rows, t, false).collect::<Vec<_>>(), scan(t));
+        }
+        assert_eq!(rows_at(&rows, 600.0, true).count(), 5);
+        // Another order: the scan.
+        let mut shuffled = rows.clone();
+        shuffled.reverse();
+        let got: Vec<_> = rows_at(&shuffled, 600.0, false).collect();
+        assert_eq!(got.len(), 5);
+        assert!(got.iter().all(|r| r.0 == 600.0));
+    }
 
     #[test]
     fn non_finite_numbers_are_strings_never_null() {
