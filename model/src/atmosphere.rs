@@ -235,6 +235,39 @@ impl Edge {
     }
 }
 
+/// The tables of a data file that [`Gost2004::from_toml`] reads (`[model]`,
+/// `[semiannual]`, `[diurnal]`, `[kp_poly]`, `[coeffs.*]`, `[ap_to_kp]`), without the
+/// rest (the check tables, three quarters of the embedded file, are the tests').
+/// Parsing only these makes the model's first use ≈ 4× cheaper (≈ 9 M instructions
+/// before), which every process of a run pays once: the world and each of its N agents.
+/// A table starts at a header line (`[name…]` or `[[name…]]` at the start of a line;
+/// the rows of the file's multi-line arrays are indented) and runs to the next one;
+/// lines before the first header are kept.
+fn model_tables(text: &str) -> String {
+    const USED: [&str; 6] = [
+        "model",
+        "semiannual",
+        "diurnal",
+        "kp_poly",
+        "coeffs",
+        "ap_to_kp",
+    ];
+    let mut out = String::with_capacity(text.len() / 3);
+    let mut keep = true;
+    for line in text.lines() {
+        if line.starts_with('[') {
+            let name = line.trim_start_matches('[');
+            let end = name.find(['.', ']']).unwrap_or(name.len());
+            keep = USED.contains(&name[..end].trim());
+        }
+        if keep && !line.trim_start().starts_with('#') {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
 /// Lowest height at which the extrapolated density is evaluated, km.
 const H_FLOOR_KM: f64 = 0.0;
 
@@ -272,7 +305,7 @@ impl Gost2004 {
     pub fn standard() -> &'static Gost2004 {
         static MODEL: OnceLock<Gost2004> = OnceLock::new();
         MODEL.get_or_init(|| {
-            Gost2004::from_toml(DATA_TOML)
+            Gost2004::from_toml(&model_tables(DATA_TOML))
                 .unwrap_or_else(|e| panic!("embedded GOST R 25645.166-2004 data: {e}"))
         })
     }
@@ -804,6 +837,30 @@ pub fn spherical_height_km(r: V3, earth_radius_m: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_model_tables_alone_give_the_same_model_as_the_whole_file() {
+        let tables = model_tables(DATA_TOML);
+        let whole = Gost2004::from_toml(DATA_TOML).unwrap();
+        let part = Gost2004::from_toml(&tables).unwrap();
+        // Debug prints every f64 so that it reads back to the same value.
+        assert_eq!(format!("{part:?}"), format!("{whole:?}"));
+        assert_eq!(format!("{:?}", Gost2004::standard()), format!("{whole:?}"));
+        // The check tables and the comments are left out.
+        let header = |name: &str| {
+            tables
+                .lines()
+                .any(|l| l.starts_with('[') && l.trim_start_matches('[').starts_with(name))
+        };
+        assert!(header("model") && header("coeffs.a") && header("ap_to_kp"));
+        assert!(!header("check") && !header("errata") && !header("lags"));
+        assert!(
+            tables.len() * 4 < DATA_TOML.len(),
+            "{} of {} bytes",
+            tables.len(),
+            DATA_TOML.len()
+        );
+    }
 
     /// The standard's check tables as transcribed in the data file (`[check]`).
     #[derive(Deserialize)]
