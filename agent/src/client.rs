@@ -24,9 +24,10 @@
 //!
 //! Signals: the agent's handler ([`crate::signals`], the same signals as iceoryx2's,
 //! checked with one relaxed load per step) catches SIGTERM, SIGINT, SIGQUIT, SIGABRT,
-//! SIGUSR1, SIGPROF and SIGVTALRM; the agent then leaves cleanly (its node's files go) and ends
-//! by the same signal again ([`AgentEnd::Signal`]), so that the launcher sees, records
-//! and can restart an agent ended by anyone's signal exactly like one that was killed.
+//! SIGUSR1, SIGPROF and SIGVTALRM; the agent then leaves cleanly (its node's files go)
+//! and ends by the same signal again ([`AgentEnd::Signal`]), so that the launcher sees,
+//! records and can restart an agent ended by anyone's signal exactly like one that was
+//! killed.
 //! SIGCONT (after a SIGSTOP) and the other caught signals only interrupt a wait.
 //!
 //! A `delay` entry of the scenario's `[[faults]]` for this satellite makes it answer

@@ -485,8 +485,8 @@ fn image_rows(sim: &Simulation, times: &[f64], with_t: bool) -> String {
         "sat,x_m,y_m,z_m,dx_m,dy_m,dz_m,live,psi_rad\n"
     });
     // The truth is recorded step by step, so its times never decrease: each time's rows
-    // are then one range, found by bisection (a scan of the whole truth per time, as
-    // for any other order, took ≈ 0.08 s for the 241 frames of a 40 h run).
+    // are then one range, found by bisection (for any other order, a scan of the whole
+    // truth per time: 241 × 139 200 rows for the frames of a 40 h run).
     let sorted = sim.truth.windows(2).all(|w| w[0].0 <= w[1].0);
     for &t in times {
         let states: Vec<(usize, Cartesian)> = rows_at(&sim.truth, t, sorted)
