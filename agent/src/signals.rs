@@ -1,8 +1,8 @@
 //! The agent's record of the signals that end it: one process-wide atomic word written
 //! by its own signal handler, so that the check at the top of every step is one relaxed
 //! load (iceoryx2's `SignalHandler::last_signal()` takes a process-wide mutex on every
-//! call: on a 2-core machine that check was 7 % of the agents' samples, the first memory
-//! an agent touched after each wake-up).
+//! call: on a 2-core machine that check was 3–7 % of the agents' samples, the first
+//! memory an agent touched after each wake-up; docs/latency.md).
 //!
 //! [`install`] first lets iceoryx2 make its signal handler (a singleton made once, on
 //! first use, that would otherwise replace this one when iceoryx2 first touches it),
