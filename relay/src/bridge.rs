@@ -672,7 +672,8 @@ fn estimates_out(
                 }
                 let t_encoded = ipc::monotonic_ns();
                 all_end &= (l.first..=l.last).all(|k| {
-                    ipc::sample_row(entries, n, k).is_some_and(|r| r[0].kind == kind::END)
+                    ipc::sample_row(entries, n, k)
+                        .is_some_and(|r| matches!(r[0].kind, kind::END | kind::LEFT))
                 });
                 p.put(buf.clone())
                     .wait()

@@ -474,7 +474,8 @@ fn part(
                     Ok((hd, rows)) => {
                         let t_decoded = ipc::monotonic_ns();
                         let end = (p.first..=p.last).all(|k| {
-                            ipc::sample_row(&rows, n, k).is_some_and(|r| r[0].kind == kind::END)
+                            ipc::sample_row(&rows, n, k)
+                                .is_some_and(|r| matches!(r[0].kind, kind::END | kind::LEFT))
                         });
                         publish_estimates(&est_pub, &hd, &rows)?;
                         est_tell.data()?;

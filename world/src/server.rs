@@ -1038,7 +1038,8 @@ fn serve(
     let loop_s = t_loop.elapsed().as_secs_f64();
     // Tell the agents that the run is over, in a sample of the pinned publisher (the
     // end event, which any process can notify, only wakes them), then the observers.
-    send_end(&est_pub, sim.step, sim.t(), n)?;
+    let left: Vec<bool> = (0..n).map(|i| sim.has_left(i)).collect();
+    send_end(&est_pub, sim.step, sim.t(), &left)?;
     wake.publish_step();
     let _ = est_notifier.notify();
     let _ = est_notifier.notify_with_custom_event_id(EventId::new(EV_END));
@@ -1169,9 +1170,22 @@ fn publish_pins(
     Ok(())
 }
 
-/// The last estimates sample: every row [`ipc::kind::END`].
-fn send_end(p: &ipc::EstimatesPublisher, step: u64, t: f64, n: usize) -> Result<(), String> {
-    let out: Vec<ipc::RowOut> = (0..n).map(ipc::RowOut::End).collect();
+/// The last estimates sample: every row [`ipc::kind::END`], but [`ipc::kind::LEFT`] for a
+/// satellite that has left the swarm — so that its agent, had it missed every sample
+/// since (the world does not wait for it; the estimates keep one sample), still ends
+/// for that reason and not for the run's end.
+fn send_end(p: &ipc::EstimatesPublisher, step: u64, t: f64, left: &[bool]) -> Result<(), String> {
+    let out: Vec<ipc::RowOut> = left
+        .iter()
+        .enumerate()
+        .map(|(i, &l)| {
+            if l {
+                ipc::RowOut::Left(i)
+            } else {
+                ipc::RowOut::End(i)
+            }
+        })
+        .collect();
     let mut rows = vec![ipc::RelState::default(); ipc::sample_len(&out)];
     ipc::encode_sample(&out, |j, e| rows[j] = e);
     let smp = p
@@ -1182,7 +1196,7 @@ fn send_end(p: &ipc::EstimatesPublisher, step: u64, t: f64, n: usize) -> Result<
         step,
         t,
         t_send_ns: ipc::monotonic_ns(),
-        n: n as u32,
+        n: left.len() as u32,
         version: ipc::PROTOCOL_VERSION,
     };
     smp.send()
