@@ -172,10 +172,7 @@ impl ArcTable {
 mod tests {
     use super::*;
 
-    const C: AeroCoeffs = AeroCoeffs {
-        epsilon: 0.1,
-        eta: 0.1,
-    };
+    const C: AeroCoeffs = AeroCoeffs::THESIS;
 
     /// Brute force over a fine θ grid and χ: nothing on the reachable set beats the
     /// table's choice by more than the grid resolution.

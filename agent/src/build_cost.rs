@@ -86,10 +86,7 @@ mod tests {
     use super::*;
     use model::aero::AeroCoeffs;
 
-    const C: AeroCoeffs = AeroCoeffs {
-        epsilon: 0.1,
-        eta: 0.1,
-    };
+    const C: AeroCoeffs = AeroCoeffs::THESIS;
 
     /// Constant k, ω and price: t = ωA/(kE), Δa = 2(D/E)A exactly.
     #[test]

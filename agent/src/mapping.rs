@@ -128,10 +128,7 @@ mod tests {
     use super::*;
     use std::f64::consts::FRAC_PI_2;
 
-    const C: AeroCoeffs = AeroCoeffs {
-        epsilon: 0.1,
-        eta: 0.1,
-    };
+    const C: AeroCoeffs = AeroCoeffs::THESIS;
 
     fn nearest_attitude(w: &V3, k: f64, c: &AeroCoeffs) -> (Attitude, V3) {
         Sail::new(*c).nearest_attitude(w, k)

@@ -478,10 +478,7 @@ mod tests {
     use super::*;
     use model::aero::AeroCoeffs;
 
-    const C: AeroCoeffs = AeroCoeffs {
-        epsilon: 0.1,
-        eta: 0.1,
-    };
+    const C: AeroCoeffs = AeroCoeffs::THESIS;
 
     #[test]
     fn theta_for_drag_inverts_p() {

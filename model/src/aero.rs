@@ -15,6 +15,14 @@ pub struct AeroCoeffs {
     pub eta: f64,
 }
 
+impl AeroCoeffs {
+    /// The thesis's coefficients, ε = η = 0.1 (Table 1).
+    pub const THESIS: AeroCoeffs = AeroCoeffs {
+        epsilon: 0.1,
+        eta: 0.1,
+    };
+}
+
 /// Sail attitude in the orbital frame (thesis fig. 4): θ ∈ [0, π/2] the angle between
 /// the sail plane and the flow (sin θ = e1·n), φ the azimuth of the normal's
 /// cross-track/radial part.
@@ -154,10 +162,7 @@ mod tests {
     use proptest::prelude::*;
     use std::f64::consts::{FRAC_PI_2, PI};
 
-    const C: AeroCoeffs = AeroCoeffs {
-        epsilon: 0.1,
-        eta: 0.1,
-    };
+    const C: AeroCoeffs = AeroCoeffs::THESIS;
 
     #[test]
     fn p_and_g_extrema_for_thesis_coefficients() {
