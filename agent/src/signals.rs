@@ -54,13 +54,19 @@ pub fn ending_signal(s: NonFatalFetchableSignal) -> Option<i32> {
 /// The handler: async-signal-safe (one compare-and-swap on a lock-free atomic).
 extern "C" fn on_signal(sig: libc::c_int) {
     if is_ending(sig) {
-        let _ = ENDING.compare_exchange(0, sig, Ordering::Relaxed, Ordering::Relaxed);
+        keep(sig);
     }
 }
 
-fn keep(sig: Option<i32>) {
-    if let Some(s) = sig {
-        let _ = ENDING.compare_exchange(0, s, Ordering::Relaxed, Ordering::Relaxed);
+/// Records ending signal `sig` unless one is already waiting to be taken.
+fn keep(sig: i32) {
+    let _ = ENDING.compare_exchange(0, sig, Ordering::Relaxed, Ordering::Relaxed);
+}
+
+/// Keeps an ending signal iceoryx2's handler caught (its first use makes that handler).
+fn keep_iceoryx2s() {
+    if let Some(s) = SignalHandler::last_signal().and_then(ending_signal) {
+        keep(s);
     }
 }
 
@@ -68,7 +74,7 @@ fn keep(sig: Option<i32>) {
 /// iceoryx2's handler caught before is kept too.
 pub fn install() -> Result<(), String> {
     // iceoryx2's singleton first (made on this first use); what it caught is kept.
-    keep(SignalHandler::last_signal().and_then(ending_signal));
+    keep_iceoryx2s();
     for &(sig, _) in &CAUGHT {
         // SAFETY: a zeroed sigaction with an empty mask, no flags (no SA_RESTART, no
         // SA_SIGINFO) and a handler that only touches an atomic.
@@ -87,7 +93,7 @@ pub fn install() -> Result<(), String> {
         }
     }
     // One caught by iceoryx2's handler between its first use and ours.
-    keep(SignalHandler::last_signal().and_then(ending_signal));
+    keep_iceoryx2s();
     Ok(())
 }
 

@@ -371,50 +371,30 @@ pub fn max_sample_len(n: usize, max_peers: usize) -> usize {
 /// each i: entry 0 the own state ([`kind::OWN`]), nothing ([`kind::EMPTY`]) or the end
 /// ([`kind::END`]) or the satellite's departure ([`kind::LEFT`]), then the peers heard ([`kind::PEER`]), no padding.
 pub fn encode_sample(rows: &[RowOut], mut put: impl FnMut(usize, RelState)) {
+    let entry = |sat: usize, kind: u32, p: [f64; 3], v: [f64; 3]| RelState {
+        sat: sat as u32,
+        kind,
+        p,
+        v,
+    };
+    let bare = |sat: usize, kind: u32| entry(sat, kind, [0.0; 3], [0.0; 3]);
     let mut at = rows.len();
     for (i, r) in rows.iter().enumerate() {
-        put(
-            i,
-            RelState {
-                sat: at as u32,
-                kind: kind::ROW,
-                p: [0.0; 3],
-                v: [0.0; 3],
-            },
-        );
+        put(i, bare(at, kind::ROW));
         at += r.len();
     }
     // Each entry written once, in order (what `encode_row` and its siblings write
     // into a row of exactly `r.len()` entries).
     let mut at = rows.len();
-    let bare = |sat: usize, kind: u32| RelState {
-        sat: sat as u32,
-        kind,
-        p: [0.0; 3],
-        v: [0.0; 3],
-    };
     for r in rows {
         match r {
             RowOut::Estimate(e) => {
-                put(
-                    at,
-                    RelState {
-                        sat: e.sat as u32,
-                        kind: kind::OWN,
-                        p: a3(&e.own.r),
-                        v: a3(&e.own.v),
-                    },
-                );
+                put(at, entry(e.sat, kind::OWN, a3(&e.own.r), a3(&e.own.v)));
                 at += 1;
                 for peer in &e.peers {
                     put(
                         at,
-                        RelState {
-                            sat: peer.sat as u32,
-                            kind: kind::PEER,
-                            p: a3(&peer.rel.p),
-                            v: a3(&peer.rel.v),
-                        },
+                        entry(peer.sat, kind::PEER, a3(&peer.rel.p), a3(&peer.rel.v)),
                     );
                     at += 1;
                 }
