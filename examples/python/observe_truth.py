@@ -45,8 +45,9 @@ PROTOCOL_VERSION = 5
 #: Event ids msgs::ipc::EV_DATA and EV_END.
 EV_DATA = 1
 EV_END = 3
-#: iceoryx2's default root path (global.root-path), which the runs use.
-IOX_ROOT = "/tmp/iceoryx2"
+#: The runs' iceoryx2 root path (global.root-path; msgs::files::IOX_ROOT): in memory,
+#: not iceoryx2's default /tmp/iceoryx2.
+IOX_ROOT = "/dev/shm/iceoryx2"
 #: The scenarios' default earth.radius_m (the thesis's spherical Earth); only for the
 #: altitude column (--earth-radius-km).
 EARTH_RADIUS_M = 6.4e6
@@ -186,13 +187,12 @@ def find_run(root: str, give_up_at: float):
 def run_config(run_id: str, root: str):
     """The iceoryx2 config for a run's services. What matters is the file prefix
     `<run id>_`: every file of the run carries it, and with another prefix the services
-    do not exist for us (and the root path, iceoryx2's default in a run). The dead-node
+    do not exist for us (and the root path, the runs' own). The dead-node
     scans are off as in the run's own config (msgs::ipc::config). Service limits come
     from the services: the world creates them, we only open them."""
     cfg = iox2.config.default()
     cfg.global_cfg.prefix = iox2.FileName.new(run_id + "_")
-    if root.rstrip("/") != IOX_ROOT:
-        cfg.global_cfg.root_path = iox2.Path.new(root.rstrip("/") + "/")
+    cfg.global_cfg.root_path = iox2.Path.new(root.rstrip("/") + "/")
     cfg.global_cfg.node.cleanup_dead_nodes_on_creation = False
     cfg.global_cfg.node.cleanup_dead_nodes_on_destruction = False
     cfg.global_cfg.service.cleanup_dead_nodes_on_open = False

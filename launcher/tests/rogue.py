@@ -151,6 +151,8 @@ def bad_values(step, v, n):
 def config(run_id):
     cfg = iox2.config.default()
     cfg.global_cfg.prefix = iox2.FileName.new(run_id + "_")
+    # The runs' root path (msgs::files::IOX_ROOT).
+    cfg.global_cfg.root_path = iox2.Path.new("/dev/shm/iceoryx2/")
     cfg.global_cfg.node.cleanup_dead_nodes_on_creation = False
     cfg.global_cfg.node.cleanup_dead_nodes_on_destruction = False
     cfg.global_cfg.service.cleanup_dead_nodes_on_open = False

@@ -8,8 +8,13 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// Where iceoryx2 keeps its files (besides /dev/shm).
-pub const IOX_ROOT: &str = "/tmp/iceoryx2";
+/// Where the runs' iceoryx2 keeps its files besides the shared memory (its
+/// `global.root-path`, [`crate::ipc::config`]): node and service descriptions, locks,
+/// sockets. On the shared-memory file system, not iceoryx2's default `/tmp/iceoryx2`:
+/// there (a disk here, ext4) every process of a run created, `fsync`ed and removed its
+/// files on the block device — 58 agents took 0.17 s to start against 0.10 s on tmpfs
+/// (docs/latency.md, "The run's files in memory, the world's threads apart").
+pub const IOX_ROOT: &str = "/dev/shm/iceoryx2";
 /// Shared-memory directory.
 pub const SHM_ROOT: &str = "/dev/shm";
 
@@ -17,6 +22,10 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(rd) = fs::read_dir(dir) else { return };
     for e in rd.flatten() {
         let p = e.path();
+        if p == Path::new(IOX_ROOT) {
+            // Under /dev/shm, walked on its own.
+            continue;
+        }
         match e.file_type() {
             Ok(t) if t.is_dir() => {
                 walk(&p, out);
@@ -29,7 +38,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 /// Every file and directory of the project's iceoryx2 runs (names starting with
-/// `skyw`) under /dev/shm and /tmp/iceoryx2, with the run id each belongs to.
+/// `skyw`) under /dev/shm and [`IOX_ROOT`], with the run id each belongs to.
 pub fn project_files() -> Vec<(PathBuf, String)> {
     let mut all = Vec::new();
     walk(Path::new(SHM_ROOT), &mut all);
@@ -56,7 +65,7 @@ pub fn run_files(id: &str) -> Vec<PathBuf> {
 }
 
 /// Removes files (and directories); then the node directories
-/// (`/tmp/iceoryx2/nodes/<node id>/`, one per node, so of the same run) that held them
+/// (`<IOX_ROOT>/nodes/<node id>/`, one per node, so of the same run) that held them
 /// and are empty now.
 fn remove(paths: &[PathBuf]) -> usize {
     let mut n = 0;
@@ -90,7 +99,7 @@ pub fn remove_run_files(id: &str) -> usize {
     n
 }
 
-/// Removes node directories under /tmp/iceoryx2/nodes that are empty and older than
+/// Removes node directories under `<IOX_ROOT>/nodes` that are empty and older than
 /// 10 s: what a node killed during its creation leaves (a node being created right now
 /// is younger, so concurrent runs are safe).
 pub fn remove_empty_node_dirs() {

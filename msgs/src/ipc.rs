@@ -535,11 +535,17 @@ impl std::fmt::Display for RunId {
 }
 
 /// The iceoryx2 configuration of a run of `n` satellites, built in this one place:
-/// file prefix `<run id>_`, limits ≥ N + [`HEADROOM`], and no automatic dead-node
-/// scans (they make start-up O(N²)); the world cleans up on deadline misses and the
-/// launcher removes the run's files after the run.
+/// root path [`crate::files::IOX_ROOT`] (in memory), file prefix `<run id>_`, limits
+/// ≥ N + [`HEADROOM`], and no automatic dead-node scans (they make start-up O(N²)); the
+/// world cleans up on deadline misses and the launcher removes the run's files after
+/// the run.
 pub fn config(run: &RunId, n: usize) -> Result<Config, String> {
     let mut c = Config::default();
+    let root = format!("{}/", crate::files::IOX_ROOT);
+    c.global.set_root_path(
+        &iceoryx2::prelude::Path::new(root.as_bytes())
+            .map_err(|e| format!("root path {root}: {e:?}"))?,
+    );
     c.global.prefix = FileName::new(run.file_prefix().as_bytes())
         .map_err(|e| format!("file prefix {}: {e:?}", run.file_prefix()))?;
     c.global.node.cleanup_dead_nodes_on_creation = false;

@@ -3,6 +3,7 @@
 //! `simulation`) navigation estimates, metrics and recording.
 
 pub mod accuracy;
+pub mod affinity;
 pub mod channel;
 pub mod checks;
 pub mod control;

@@ -427,10 +427,22 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
     } else {
         Launcher::none(n)
     };
-    let go = || serve(a, &s, &run, sim, nofile, t_start, &mut pins, &mut launcher);
+    let go = |note| {
+        serve(
+            a,
+            &s,
+            &run,
+            sim,
+            nofile,
+            t_start,
+            &mut pins,
+            &mut launcher,
+            note,
+        )
+    };
     let r = match world_pool(a.threads) {
-        Some(pool) => pool.install(go),
-        None => go(),
+        Some((pool, note)) => pool.install(|| go(Some(note))),
+        None => go(None),
     };
     let orphan = crate::pins::parent_pid() != parent || launcher.closed;
     match r {
@@ -452,16 +464,47 @@ pub fn run(a: &ServerArgs) -> Result<(), String> {
 /// 32 times before it sleeps — on 2 processors shared with the N agents it has just
 /// woken, that was ≈ 35 context switches per step of the 40 h «ИПМ» run (≈ 100 per
 /// step against ≈ 67 with this pool; docs/latency.md, "Where the processes' time
-/// goes"). None (the global pool) for one thread or when the pool cannot be made.
-fn world_pool(threads: usize) -> Option<rayon::ThreadPool> {
+/// goes"). Its threads are pinned one processor each ([`crate::affinity`]); the note
+/// says how, for the world's log. None (the global pool) for one thread or when the
+/// pool cannot be made.
+fn world_pool(threads: usize) -> Option<(rayon::ThreadPool, String)> {
     if threads <= 1 {
         return None;
     }
-    rayon::ThreadPoolBuilder::new()
+    // Thread i on processor cpus[i] (`crate::affinity`): the main thread here, the
+    // workers as they start.
+    let cpus = crate::affinity::plan_here(threads);
+    let pinned = cpus
+        .first()
+        .map(|c| crate::affinity::pin_current_thread(*c));
+    let workers = cpus.clone();
+    let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .use_current_thread()
+        .start_handler(move |i| {
+            if let Some(c) = workers.get(i) {
+                // A worker left unpinned only shares processors (named in the log).
+                let _ = crate::affinity::pin_current_thread(*c);
+            }
+        })
         .build()
-        .ok()
+        .ok()?;
+    let note = match pinned {
+        None if std::env::var_os(crate::affinity::NO_PIN_VAR).is_some() => format!(
+            "world threads: {threads}, not pinned ({} is set)",
+            crate::affinity::NO_PIN_VAR
+        ),
+        None => format!("world threads: {threads}, not pinned (fewer processors allowed)"),
+        Some(Err(e)) => format!("world threads: {threads}, not pinned: {e}"),
+        Some(Ok(())) => format!(
+            "world threads: {threads}, pinned to processors {}",
+            cpus.iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    Some((pool, note))
 }
 
 /// The clean-up of a run whose launcher died (after every iceoryx2 object of the world
@@ -507,6 +550,7 @@ fn serve(
     t_start: Instant,
     pins: &mut Pins,
     launcher: &mut Launcher,
+    threads_note: Option<String>,
 ) -> Result<(), String> {
     sim.threads = a.threads.max(1);
     let n = sim.satellites();
@@ -514,6 +558,9 @@ fn serve(
     let mut log = Log {
         text: String::new(),
     };
+    if let Some(t) = threads_note {
+        log.line(&t);
+    }
     if nofile < (5 * n + 64) as u64 {
         log.line(&format!(
             "warning: RLIMIT_NOFILE is {nofile}, the world needs about {} file descriptors",
@@ -640,6 +687,7 @@ fn serve(
     let mut missed_steps: u64 = 0;
     let mut late: u64 = 0;
     let mut last_pct = -1i64;
+    let mut last_line: Option<Instant> = None;
     // Wall time per phase: estimates + send, gather, record + truth, propagation; and
     // of the first, the send (encode, loan, send) and the wake-up of the agents (on
     // two processors the woken agents run before the call returns).
@@ -986,8 +1034,9 @@ fn serve(
         let ph3 = Instant::now();
         if a.progress && sim.step > 0 {
             let pct = (1000 * sim.step / sim.n_steps.max(1)) as i64;
-            if pct != last_pct {
+            if pct != last_pct && last_line.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
                 last_pct = pct;
+                last_line = Some(Instant::now());
                 progress_line(&mut out, &sim);
             }
         }
@@ -1327,6 +1376,14 @@ fn inject(
     }
     Ok(r)
 }
+
+/// The shortest wall time between two progress lines (the last one, after the run, is
+/// always written). Each line wakes the launcher: at every 0.1 % of a 2.5 s run that
+/// was 1000 wake-ups, each 14–30 µs of the launcher on the processor the world's
+/// propagation was about to use (a scheduler trace, docs/latency.md, "The run's files
+/// in memory, the world's threads apart"); 40 lines a second still move a progress
+/// bar smoothly.
+const PROGRESS_EVERY: Duration = Duration::from_millis(25);
 
 /// `progress DONE TOTAL IN_PLACE LIVE_IN_PLACE LIVE IN_SWARM N` on stdout for the
 /// launcher: the newest record (the state after DONE steps).

@@ -3,7 +3,7 @@
 //! deadline). Each run must finish (exit 0), list the fault in summary.json `faults`,
 //! count missed commands for the faulted agent (and next to none for the others), and
 //! leave no `skywriter-world`/`skywriter-agent` process and no file of the run in
-//! /dev/shm or /tmp/iceoryx2 — also when the test fails ([`Guard`]).
+//! /dev/shm or /dev/shm/iceoryx2 — also when the test fails ([`Guard`]).
 //!
 //! Assertions are on facts (counts of steps), with wide margins, not on timings: waits
 //! are for readiness signals (`pids.json`, the world's progress lines, a process's

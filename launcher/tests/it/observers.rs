@@ -239,7 +239,10 @@ fn python_observer_and_iox2_see_a_live_run() {
     fs::create_dir_all(view.join("config")).unwrap();
     fs::write(
         view.join("config/iceoryx2.toml"),
-        format!("[global]\nprefix = \"{listed}_\"\n"),
+        format!(
+            "[global]\nroot-path = \"{}/\"\nprefix = \"{listed}_\"\n",
+            msgs::files::IOX_ROOT
+        ),
     )
     .unwrap();
     let services: Vec<String> = ["estimates", "commands", "truth"]

@@ -1,7 +1,7 @@
 //! The processes mode: same physics as `--in-process` (byte-identical truth.csv), clean
 //! lifecycle (signals, failed children, a killed launcher, parallel runs), no leftovers
 //! (no `skywriter-world`/`skywriter-agent` process, no file of the run in /dev/shm or
-//! /tmp/iceoryx2), an idle agent uses no CPU.
+//! /dev/shm/iceoryx2), an idle agent uses no CPU.
 //!
 //! Every child process is owned by a [`Guard`] that ends it (and every process of its
 //! run) and removes the run's files on drop, also when a test fails. What a run leaves
@@ -606,4 +606,98 @@ fn bad_agent_arguments_fail_cleanly() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("run id"), "{err}");
     let _ = fs::remove_dir_all(&d);
+}
+
+/// The processors each thread of process `pid` may run on (`Cpus_allowed_list` of
+/// /proc/PID/task/TID/status), by thread id.
+fn thread_cpus(pid: u32) -> Vec<(u32, String)> {
+    let mut v = Vec::new();
+    for e in fs::read_dir(format!("/proc/{pid}/task")).unwrap().flatten() {
+        let Ok(tid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(st) = fs::read_to_string(e.path().join("status")) else {
+            continue;
+        };
+        if let Some(l) = st.lines().find(|l| l.starts_with("Cpus_allowed_list:")) {
+            v.push((tid, l["Cpus_allowed_list:".len()..].trim().to_string()));
+        }
+    }
+    v.sort();
+    v
+}
+
+/// The world's `--threads` (its command line).
+fn world_threads(pid: u32) -> usize {
+    let cmd = fs::read(format!("/proc/{pid}/cmdline")).unwrap();
+    let args: Vec<String> = cmd
+        .split(|b| *b == 0)
+        .map(|a| String::from_utf8_lossy(a).into_owned())
+        .collect();
+    let i = args
+        .iter()
+        .position(|a| a == "--threads")
+        .expect("--threads");
+    args[i + 1].parse().unwrap()
+}
+
+/// world::affinity: each of the world's pool threads (its main thread among them) on
+/// a processor of its own while the run steps; with SKYWRITER_NO_PIN set, none. The
+/// world's log says which.
+#[test]
+fn the_worlds_threads_run_on_a_processor_each_unless_told_not_to() {
+    for unpinned in [false, true] {
+        let d = tmp_dir(if unpinned { "nopin" } else { "pin" });
+        let id = run_id();
+        let mut c = Command::new(SKYWRITER);
+        c.arg("run").arg(SCENARIO).arg("--out").arg(&d).arg("-q");
+        c.args(["--set", "sim.duration_h=40", "--run-id", &id]);
+        if unpinned {
+            c.env("SKYWRITER_NO_PIN", "1");
+        } else {
+            c.env_remove("SKYWRITER_NO_PIN");
+        }
+        c.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let mut g = Guard::new(c.spawn().expect("start skywriter"), &id);
+        let p = wait_stepping(&d, &mut g);
+        let world = p["world"].as_u64().expect("world pid") as u32;
+        let threads = world_threads(world);
+        let all = thread_cpus(g.pid())[0].1.clone();
+        let cpus = thread_cpus(world);
+        let (st, _, err) = g.finish(HANG);
+        assert!(st.success(), "skywriter run failed ({st}): {err}");
+        assert_no_leftovers(&id);
+        drop(g);
+        let log = fs::read_to_string(d.join("world.log")).unwrap_or_default();
+        println!("--threads {threads}, launcher on {all}: {cpus:?}");
+        let single: Vec<&String> = cpus
+            .iter()
+            .map(|(_, c)| c)
+            .filter(|c| c.parse::<usize>().is_ok())
+            .collect();
+        // How many processors the run may use (the launcher's list, e.g. "0-1").
+        let allowed: usize = all
+            .split(',')
+            .map(|r| match r.split_once('-') {
+                Some((a, b)) => b.parse::<usize>().unwrap() - a.parse::<usize>().unwrap() + 1,
+                None => 1,
+            })
+            .sum();
+        if unpinned || threads < 2 || allowed < threads {
+            assert!(single.is_empty() || allowed == 1, "{cpus:?}");
+            assert!(log.contains("not pinned"), "world.log: {log}");
+        } else {
+            let main = &cpus.iter().find(|(t, _)| *t == world).unwrap().1;
+            assert!(main.parse::<usize>().is_ok(), "main thread on {main}");
+            let mut distinct = single.clone();
+            distinct.sort();
+            distinct.dedup();
+            assert_eq!(single.len(), threads, "{cpus:?}");
+            assert_eq!(distinct.len(), threads, "{cpus:?}");
+            assert!(log.contains("pinned to processors"), "world.log: {log}");
+        }
+        let _ = fs::remove_dir_all(&d);
+    }
 }
