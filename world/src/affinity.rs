@@ -56,12 +56,17 @@ pub fn current() -> Option<usize> {
     usize::try_from(c).ok()
 }
 
-/// [`plan`] for this process, or empty when [`NO_PIN_VAR`] is set.
-pub fn plan_here(threads: usize) -> Vec<usize> {
+/// [`plan`] for this process, or why nothing is pinned ([`NO_PIN_VAR`] set, or too
+/// few processors allowed).
+pub fn plan_here(threads: usize) -> Result<Vec<usize>, String> {
     if std::env::var_os(NO_PIN_VAR).is_some() {
-        return Vec::new();
+        return Err(format!("{NO_PIN_VAR} is set"));
     }
-    plan(&allowed(), current(), threads)
+    let cpus = plan(&allowed(), current(), threads);
+    if cpus.is_empty() {
+        return Err("fewer processors allowed than threads".into());
+    }
+    Ok(cpus)
 }
 
 /// Pins the calling thread to processor `cpu` (`sched_setaffinity`).

@@ -473,36 +473,30 @@ fn world_pool(threads: usize) -> Option<(rayon::ThreadPool, String)> {
     }
     // Thread i on processor cpus[i] (`crate::affinity`): the main thread here, the
     // workers as they start.
-    let cpus = crate::affinity::plan_here(threads);
-    let pinned = cpus
-        .first()
-        .map(|c| crate::affinity::pin_current_thread(*c));
-    let workers = cpus.clone();
+    let plan = crate::affinity::plan_here(threads)
+        .and_then(|cpus| crate::affinity::pin_current_thread(cpus[0]).map(|()| cpus));
+    let workers = plan.clone().unwrap_or_default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .use_current_thread()
         .start_handler(move |i| {
             if let Some(c) = workers.get(i) {
-                // A worker left unpinned only shares processors (named in the log).
+                // An allowed processor, as the main thread's was: a failure would only
+                // leave this worker sharing processors (not logged).
                 let _ = crate::affinity::pin_current_thread(*c);
             }
         })
         .build()
         .ok()?;
-    let note = match pinned {
-        None if std::env::var_os(crate::affinity::NO_PIN_VAR).is_some() => format!(
-            "world threads: {threads}, not pinned ({} is set)",
-            crate::affinity::NO_PIN_VAR
-        ),
-        None => format!("world threads: {threads}, not pinned (fewer processors allowed)"),
-        Some(Err(e)) => format!("world threads: {threads}, not pinned: {e}"),
-        Some(Ok(())) => format!(
+    let note = match plan {
+        Ok(cpus) => format!(
             "world threads: {threads}, pinned to processors {}",
             cpus.iter()
                 .map(|c| c.to_string())
                 .collect::<Vec<_>>()
                 .join(", ")
         ),
+        Err(why) => format!("world threads: {threads}, not pinned: {why}"),
     };
     Some((pool, note))
 }
